@@ -1,0 +1,383 @@
+"""Typed, frozen mission objects: what a mission YAML file may say, with units and defaults.
+
+Every model forbids unknown keys. Angles accept a number of radians or a short expression of
+π such as ``pi/12`` or ``-3*pi/4``. Structural checks (types, ranges, one-of choices) live here;
+checks that need several sections at once (geometry against the cable length, vehicle names
+against the mocap map) live in :mod:`groundstation.mission.semantics`.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import re
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, model_validator
+
+from groundstation.vehicles import DEFAULT_PROFILE, PROFILES
+
+_PI_EXPRESSION = re.compile(
+    r"^\s*(?P<sign>[-+]?)\s*(?:(?P<num>\d+(?:\.\d*)?)\s*\*?\s*)?pi\s*(?:/\s*(?P<den>\d+(?:\.\d*)?))?\s*$"
+)
+
+
+def _parse_angle(value: object) -> object:
+    """'pi/12', '-3*pi/4', '2pi' → radians; anything else is left to the float validator."""
+    if isinstance(value, str):
+        match = _PI_EXPRESSION.match(value.lower().replace("π", "pi"))
+        if match is None:
+            raise ValueError(f"'{value}' is not an angle: use radians or an expression like pi/12")
+        angle = math.pi * float(match["num"] or 1.0) / float(match["den"] or 1.0)
+        return -angle if match["sign"] == "-" else angle
+    return value
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+Angle = Annotated[float, BeforeValidator(_parse_angle)]
+Positive = Annotated[float, Field(gt=0.0)]
+NonNegative = Annotated[float, Field(ge=0.0)]
+Vec2 = tuple[float, float]
+Vec3 = tuple[float, float, float]
+VehicleName = Literal["cf1", "cf2"]
+
+
+class VehicleSpec(_Model):
+    """One quadrotor: its name in the station, how to reach it, and its physical profile."""
+
+    name: VehicleName
+    uri: str | None = None
+    profile: str = DEFAULT_PROFILE
+    initial_position_m: Vec3 | None = None
+
+    @model_validator(mode="after")
+    def _known_profile(self) -> VehicleSpec:
+        if self.profile not in PROFILES:
+            known = ", ".join(sorted(PROFILES))
+            raise ValueError(f"unknown profile '{self.profile}' (known: {known})")
+        return self
+
+
+class FleetSpec(_Model):
+    """The two vehicles and the driver that flies them."""
+
+    driver: Literal["sim", "crazyflie", "mavlink"] = "sim"
+    vehicles: tuple[VehicleSpec, VehicleSpec]
+
+    @model_validator(mode="after")
+    def _distinct_names(self) -> FleetSpec:
+        if self.vehicles[0].name == self.vehicles[1].name:
+            raise ValueError("the two vehicles must be named cf1 and cf2")
+        return self
+
+
+class MocapSpec(_Model):
+    """Where poses come from, at what rate, and how the mocap names the bodies.
+
+    ``noise_std_m``, ``latency_s`` and ``dropout_rate`` shape the simulated lab's mocap only.
+    """
+
+    kind: Literal["sim", "optitrack", "vicon", "qualisys", "vrpn"] = "sim"
+    host: str | None = None
+    rate_hz: Annotated[float, Field(gt=0.0, le=1000.0)] = 120.0
+    bodies: dict[Literal["cf1", "cf2", "box"], Annotated[str, Field(min_length=1)]] = Field(
+        default_factory=lambda: {"cf1": "cf1", "cf2": "cf2", "box": "box"}
+    )
+    noise_std_m: NonNegative = 0.0
+    latency_s: NonNegative = 0.0
+    dropout_rate: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.0
+
+    @model_validator(mode="after")
+    def _host_for_real_mocap(self) -> MocapSpec:
+        if self.kind != "sim" and not self.host:
+            raise ValueError(f"mocap kind '{self.kind}' needs a host")
+        missing = {"cf1", "cf2", "box"} - set(self.bodies)
+        if missing:
+            raise ValueError(f"bodies must name every body; missing: {', '.join(sorted(missing))}")
+        return self
+
+
+class CableSpec(_Model):
+    """The inextensible cable joining the two quads' centres of mass."""
+
+    length_m: Positive
+    linear_density_kg_m: NonNegative = 0.01
+    friction: NonNegative = 0.8
+
+
+class BoxSpec(_Model):
+    """The box: size (width along its y, length along its x, height), mass, resting pose."""
+
+    size_m: tuple[Positive, Positive, Positive]
+    mass_kg: Positive
+    initial_position_m: Vec2
+    initial_yaw_rad: Angle = 0.0
+
+
+class ZoneSpec(_Model):
+    """A rectangle of the floor (world xy, m) whose friction differs from the default."""
+
+    name: str | None = None
+    min_m: Vec2
+    max_m: Vec2
+    friction: NonNegative
+
+    @model_validator(mode="after")
+    def _ordered(self) -> ZoneSpec:
+        if not (self.min_m[0] < self.max_m[0] and self.min_m[1] < self.max_m[1]):
+            raise ValueError("zone min_m must be below max_m on both axes")
+        return self
+
+
+class SurfaceSpec(_Model):
+    """Floor friction: a default and rectangular zones (a later zone wins where they overlap)."""
+
+    friction: NonNegative
+    zones: tuple[ZoneSpec, ...] = ()
+
+    def friction_at(self, x: float, y: float) -> float:
+        """Coulomb friction coefficient under the world point (x, y)."""
+        for zone in reversed(self.zones):
+            if zone.min_m[0] <= x <= zone.max_m[0] and zone.min_m[1] <= y <= zone.max_m[1]:
+                return zone.friction
+        return self.friction
+
+
+class GeofenceSpec(_Model):
+    """Axis-aligned box (world, m) that every setpoint must stay inside."""
+
+    min_m: Vec3 = (-3.0, -3.0, 0.0)
+    max_m: Vec3 = (3.0, 3.0, 2.5)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> GeofenceSpec:
+        if not all(lo < hi for lo, hi in zip(self.min_m, self.max_m, strict=True)):
+            raise ValueError("geofence min_m must be below max_m on every axis")
+        return self
+
+    def contains(self, point: tuple[float, float, float]) -> bool:
+        """Whether a world point lies inside the fence (boundary included)."""
+        return all(lo <= p <= hi for lo, p, hi in zip(self.min_m, point, self.max_m, strict=True))
+
+
+class SafetySpec(_Model):
+    """Limits the safety layer enforces on every setpoint and on lost inputs."""
+
+    min_altitude_m: NonNegative = 0.15
+    geofence: GeofenceSpec = GeofenceSpec()
+    mocap_timeout_s: Positive = 0.1
+    land_after_s: Positive = 0.5
+    max_span_ratio: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.95
+
+    @model_validator(mode="after")
+    def _land_after_timeout(self) -> SafetySpec:
+        if self.land_after_s < self.mocap_timeout_s:
+            raise ValueError("land_after_s must not be shorter than mocap_timeout_s")
+        if self.min_altitude_m >= self.geofence.max_m[2]:
+            raise ValueError("min_altitude_m must be below the geofence ceiling")
+        return self
+
+
+class BoxPositionGains(_Model):
+    """Box-level PID of the paper's eq. 6, per world axis (N/m, N·s/m, N/(m·s))."""
+
+    kp: Vec3 = (1.2, 1.2, 0.0)
+    kv: Vec3 = (0.6, 0.6, 0.0)
+    ki: Vec3 = (0.3, 0.3, 0.0)
+    integral_limit_n: NonNegative = 0.3
+
+
+class BoxYawGains(_Model):
+    """Box-level PD on yaw of the paper's eq. 7 (1/rad-scaled, as used by the controller)."""
+
+    kp: NonNegative = 1.0
+    kv: NonNegative = 0.3
+
+
+class ControllerSpec(_Model):
+    """Gains of the box controller, and whether to feed the estimated cable force forward."""
+
+    box_position: BoxPositionGains = BoxPositionGains()
+    box_yaw: BoxYawGains = BoxYawGains()
+    tension_feedforward: bool = True
+
+
+class ContactSpec(_Model):
+    """Where the cable touches the box's rear face and where the quads sit relative to it.
+
+    ``leg_length_m`` defaults to the straight cable's own: (cable length - box width) / 2.
+    """
+
+    gamma_rad: Annotated[Angle, Field(gt=0.0, lt=math.pi / 2)] = math.pi / 12
+    alpha_rad: Annotated[Angle, Field(ge=0.0, lt=math.pi / 2)] = math.pi / 4
+    height_m: NonNegative
+    leg_length_m: Positive | None = None
+
+
+def _drag_contact() -> ContactSpec:
+    return ContactSpec(height_m=0.05)
+
+
+def _roll_contact() -> ContactSpec:
+    return ContactSpec(height_m=0.12)
+
+
+class LineSpec(_Model):
+    """Straight box path in the floor plane (world xy, m)."""
+
+    type: Literal["line"]
+    start_m: Vec2 | None = None
+    end_m: Vec2
+    duration_s: Positive
+    timing: Literal["linear", "min_jerk"] = "min_jerk"
+    yaw_rad: Angle | None = None
+
+
+class ArcSpec(_Model):
+    """Circular box path: centre, radius, polar start angle and signed sweep (rad)."""
+
+    type: Literal["arc"]
+    center_m: Vec2
+    radius_m: Positive
+    start_angle_rad: Angle
+    sweep_rad: Angle
+    duration_s: Positive
+    timing: Literal["linear", "min_jerk"] = "linear"
+    yaw_rad: Angle | None = None
+
+    @model_validator(mode="after")
+    def _sweeps(self) -> ArcSpec:
+        if self.sweep_rad == 0.0:
+            raise ValueError("sweep_rad must not be zero")
+        return self
+
+
+class WaypointsSpec(_Model):
+    """Smooth box path through points at given times (clamped cubic spline)."""
+
+    type: Literal["waypoints"]
+    points_m: Annotated[tuple[Vec2, ...], Field(min_length=2)]
+    times_s: tuple[float, ...]
+    yaw_rad: tuple[Angle, ...] | None = None
+
+    @model_validator(mode="after")
+    def _consistent(self) -> WaypointsSpec:
+        if len(self.times_s) != len(self.points_m):
+            raise ValueError("times_s needs one time per point")
+        if self.times_s[0] != 0.0 or any(b <= a for a, b in itertools.pairwise(self.times_s)):
+            raise ValueError("times_s must start at 0 and increase strictly")
+        if self.yaw_rad is not None and len(self.yaw_rad) != len(self.points_m):
+            raise ValueError("yaw_rad needs one angle per point")
+        return self
+
+
+BoxPathSpec = Annotated[LineSpec | ArcSpec | WaypointsSpec, Field(discriminator="type")]
+
+
+class TakeoffStep(_Model):
+    """Both quads climb straight up from where they stand to ``height_m``."""
+
+    action: Literal["takeoff"]
+    height_m: Positive
+    duration_s: Positive = 3.0
+
+
+class MoveStep(_Model):
+    """Free-catenary flight to a lowest point, cable yaw and span (min-jerk in each)."""
+
+    action: Literal["move"]
+    lowest_point_m: Vec3
+    yaw_rad: Angle
+    span_m: Positive
+    duration_s: Positive
+
+
+class DragStep(_Model):
+    """Pull the box along a path with the cable low on its rear face."""
+
+    action: Literal["drag"]
+    path: BoxPathSpec
+    contact: ContactSpec = Field(default_factory=_drag_contact)
+    max_retries: Annotated[int, Field(ge=0, le=10)] = 2
+
+
+class RollStep(_Model):
+    """Tip the box over its front edge, ``faces`` times or by ``angle_rad`` in all."""
+
+    action: Literal["roll"]
+    faces: Annotated[int, Field(ge=1, le=20)] | None = None
+    angle_rad: Annotated[Angle, Field(gt=0.0)] | None = None
+    heading_rad: Angle | None = None
+    duration_per_face_s: Positive = 4.0
+    contact: ContactSpec = Field(default_factory=_roll_contact)
+    max_retries: Annotated[int, Field(ge=0, le=10)] = 2
+
+    @model_validator(mode="after")
+    def _one_amount(self) -> RollStep:
+        if (self.faces is None) == (self.angle_rad is None):
+            raise ValueError("give exactly one of faces or angle_rad")
+        return self
+
+    @property
+    def total_angle_rad(self) -> float:
+        """Total tip angle over the step (rad)."""
+        return self.angle_rad if self.angle_rad is not None else self.faces * math.pi / 2
+
+
+class AutoStep(_Model):
+    """Move the box along a straight line, by dragging or rolling — whichever physics allows."""
+
+    action: Literal["auto"]
+    target_m: Vec2
+    duration_s: Positive
+    drag_contact: ContactSpec = Field(default_factory=_drag_contact)
+    roll_contact: ContactSpec = Field(default_factory=_roll_contact)
+    max_retries: Annotated[int, Field(ge=0, le=10)] = 2
+
+
+class HoldStep(_Model):
+    """Hover in place."""
+
+    action: Literal["hold"]
+    duration_s: Positive
+
+
+class LandStep(_Model):
+    """Descend straight down and stop the motors."""
+
+    action: Literal["land"]
+    duration_s: Positive = 3.0
+
+
+Step = Annotated[
+    TakeoffStep | MoveStep | DragStep | RollStep | AutoStep | HoldStep | LandStep,
+    Field(discriminator="action"),
+]
+
+
+class Mission(_Model):
+    """A whole mission file."""
+
+    version: Literal[1]
+    name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")]
+    description: str = ""
+    fleet: FleetSpec
+    mocap: MocapSpec = MocapSpec()
+    cable: CableSpec
+    box: BoxSpec
+    surface: SurfaceSpec
+    safety: SafetySpec = SafetySpec()
+    controller: ControllerSpec = ControllerSpec()
+    plan: Annotated[tuple[Step, ...], Field(min_length=1)]
+
+    def vehicle(self, name: str) -> VehicleSpec:
+        """The vehicle called ``name`` (cf1 or cf2)."""
+        return next(v for v in self.fleet.vehicles if v.name == name)
+
+
+def known_keys() -> list[str]:
+    """Every key any mission model accepts, for "did you mean" hints."""
+    return sorted({key for model in _Model.__subclasses__() for key in model.model_fields})
