@@ -74,7 +74,9 @@ def pull_budget(
     """The pull budget for one contact on a floor of the given friction."""
     cable_share_n = cable_linear_density_kg_m * GRAVITY_M_S2 * cable_length_m / 2.0
     tensions = [
-        max_leg_tension_n(profile.mass_kg, profile.max_thrust_n - cable_share_n, direction)
+        max_leg_tension_n(
+            profile.mass_kg, max(profile.max_thrust_n - cable_share_n, 0.0), direction
+        )
         for profile, direction in zip(vehicles, leg_directions(contact), strict=True)
     ]
     # Both legs carry one tension: the cable slides over the rear face.

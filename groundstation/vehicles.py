@@ -25,6 +25,7 @@ class VehicleProfile:
         max_thrust_n: total thrust of the four motors at full command.
         inertia_kg_m2: principal moments (Ixx, Iyy, Izz) about the centre of mass.
         thrust_to_torque_m: yaw torque per newton of motor thrust (m).
+        requires_arming: the firmware build needs an explicit arm before the motors spin.
         source: where the numbers come from.
     """
 
@@ -35,6 +36,7 @@ class VehicleProfile:
     max_thrust_n: float
     inertia_kg_m2: tuple[float, float, float]
     thrust_to_torque_m: float
+    requires_arming: bool
     source: str
 
     @property
@@ -64,8 +66,10 @@ PROFILES: dict[str, VehicleProfile] = {
             max_thrust_n=2.6 * 0.130 * GRAVITY_M_S2,
             inertia_kg_m2=(2.2e-4, 2.2e-4, 3.8e-4),
             thrust_to_torque_m=0.006,
+            requires_arming=True,
             source="mass and arm from the prior work's hardware notes; thrust/weight 2.6 and "
-            "inertia estimated by scaling the Crazyflie 2.1 (no datasheet published)",
+            "inertia estimated by scaling the Crazyflie 2.1 (no datasheet published); "
+            "bolt_defconfig requires arming",
         ),
         VehicleProfile(
             name="crazyflie21",
@@ -75,6 +79,7 @@ PROFILES: dict[str, VehicleProfile] = {
             max_thrust_n=4 * 0.1125,
             inertia_kg_m2=(16.571710e-6, 16.655602e-6, 29.261652e-6),
             thrust_to_torque_m=0.006,
+            requires_arming=False,
             source="firmware platform_defaults_cf2.h (THRUST_MAX per motor, arm); inertia from "
             "the Crazyswarm2 simulator model; mass 29 g plus markers",
         ),
@@ -86,6 +91,7 @@ PROFILES: dict[str, VehicleProfile] = {
             max_thrust_n=4 * 0.2,
             inertia_kg_m2=(2.4e-5, 2.4e-5, 4.2e-5),
             thrust_to_torque_m=0.005693,
+            requires_arming=True,
             source="firmware platform_defaults_cf21bl.h (mass, arm, THRUST_MAX, THRUST2TORQUE); "
             "inertia estimated by scaling the Crazyflie 2.1",
         ),

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import difflib
 import json
+import math
+import re
 from pathlib import Path
 
 import yaml
@@ -40,24 +42,25 @@ def load_mission(file: str | Path) -> LoadedMission:
     return parse_mission(text, name)
 
 
+class _MissionLoader(yaml.SafeLoader):
+    """Safe YAML with YAML 1.2 numbers: ``5e-4`` is a float, as people write it."""
+
+
+_MissionLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."),
+)
+
+# Syntax errors whose cause is where something opened, not where the parser gave up.
+_OPENED_AT = ("while parsing a flow", "while scanning a quoted", "while scanning a block scalar")
+
+
 def parse_mission(text: str, file: str = "<mission>") -> LoadedMission:
     """Validate mission YAML given as text; ``file`` names it in errors."""
-    try:
-        root = yaml.compose(text, Loader=yaml.SafeLoader)
-    except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        line = mark.line + 1 if mark is not None else None
-        problem = exc.problem or exc.context or "invalid YAML"
-        raise MissionError(file, line, (), f"YAML syntax error: {problem}") from None
-    except yaml.YAMLError as exc:
-        raise MissionError(file, None, (), f"YAML error: {exc}") from None
-    if root is None:
-        raise MissionError(file, None, (), "the file is empty")
-    if not isinstance(root, yaml.MappingNode):
-        raise MissionError(file, root.start_mark.line + 1, (), "a mission must be a mapping")
-
+    root = _compose(text, file)
     lines: dict[Path_, int] = {}
-    data = _to_data(root, (), lines, file)
+    data = _NodeReader(file, lines).read(root, ())
     try:
         mission = Mission.model_validate_json(json.dumps(data), strict=True)
     except ValidationError as exc:
@@ -67,30 +70,100 @@ def parse_mission(text: str, file: str = "<mission>") -> LoadedMission:
     return loaded
 
 
-def _to_data(node: yaml.Node, path: Path_, lines: dict[Path_, int], file: str) -> object:
-    """Build plain data from a YAML node, recording the line of every key and item."""
-    lines.setdefault(path, node.start_mark.line + 1)
-    if isinstance(node, yaml.MappingNode):
+def _compose(text: str, file: str) -> yaml.MappingNode:
+    """The YAML node tree of a one-document mission, or a located error."""
+    last_line = text.count("\n") + 1
+    try:
+        root = yaml.compose(text, Loader=_MissionLoader)
+    except yaml.reader.ReaderError as exc:
+        line = text.count("\n", 0, exc.position) + 1
+        raise MissionError(
+            file, line, (), f"YAML syntax error: character #x{exc.character:04x} is not allowed"
+        ) from None
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        if exc.context_mark is not None and (exc.context or "").startswith(_OPENED_AT):
+            mark = exc.context_mark
+        line = min(mark.line + 1, last_line) if mark is not None else None
+        problem = exc.problem or exc.context or "invalid YAML"
+        raise MissionError(file, line, (), f"YAML syntax error: {problem}") from None
+    except yaml.YAMLError as exc:
+        raise MissionError(file, None, (), f"YAML error: {exc}".splitlines()[0]) from None
+    except RecursionError:
+        raise MissionError(file, _too_deep_line(text), (), "YAML nested too deeply") from None
+    if root is None or (isinstance(root, yaml.ScalarNode) and root.tag.endswith(":null")):
+        raise MissionError(file, None, (), "the file is empty")
+    if not isinstance(root, yaml.MappingNode):
+        raise MissionError(file, root.start_mark.line + 1, (), "a mission must be a mapping")
+    return root
+
+
+def _too_deep_line(text: str, limit: int = 100) -> int | None:
+    """First line where flow brackets nest deeper than ``limit`` (quotes ignored: a guess)."""
+    depth = 0
+    for number, line in enumerate(text.splitlines(), start=1):
+        for char in line:
+            depth += {"[": 1, "{": 1, "]": -1, "}": -1}.get(char, 0)
+            if depth > limit:
+                return number
+    return None
+
+
+class _NodeReader:
+    """Plain data from a YAML node tree, recording the line of every key and item."""
+
+    def __init__(self, file: str, lines: dict[Path_, int]) -> None:
+        self._file = file
+        self._lines = lines
+        self._constructor = _MissionLoader("")
+        self._open: set[int] = set()  # nodes being read: an alias back to one is a loop
+
+    def _error(self, node: yaml.Node, path: Path_, message: str) -> MissionError:
+        return MissionError(self._file, node.start_mark.line + 1, path, message)
+
+    def read(self, node: yaml.Node, path: Path_) -> object:
+        self._lines.setdefault(path, node.start_mark.line + 1)
+        if id(node) in self._open:
+            raise self._error(node, path, "an alias refers to itself")
+        self._open.add(id(node))
+        try:
+            if isinstance(node, yaml.MappingNode):
+                return self._mapping(node, path)
+            if isinstance(node, yaml.SequenceNode):
+                return [self.read(item, (*path, i)) for i, item in enumerate(node.value)]
+            return self._scalar(node, path)
+        finally:
+            self._open.discard(id(node))
+
+    def _mapping(self, node: yaml.MappingNode, path: Path_) -> dict[str, object]:
+        try:
+            self._constructor.flatten_mapping(node)  # resolve "<<" merge keys
+        except yaml.YAMLError as exc:
+            raise self._error(
+                node, path, f"bad merge key: {getattr(exc, 'problem', exc)}"
+            ) from None
         result: dict[str, object] = {}
         for key_node, value_node in node.value:
-            key = yaml.SafeLoader(" ").construct_object(key_node)
+            key = self._scalar(key_node, path)
             if not isinstance(key, str):
-                raise MissionError(
-                    file, key_node.start_mark.line + 1, path, f"key {key!r} must be a string"
-                )
+                raise self._error(key_node, path, f"key {key!r} must be a string")
             if key in result:
-                raise MissionError(
-                    file, key_node.start_mark.line + 1, (*path, key), "duplicate key"
-                )
-            lines[(*path, key)] = key_node.start_mark.line + 1
-            result[key] = _to_data(value_node, (*path, key), lines, file)
+                raise self._error(key_node, (*path, key), "duplicate key")
+            self._lines[(*path, key)] = key_node.start_mark.line + 1
+            result[key] = self.read(value_node, (*path, key))
         return result
-    if isinstance(node, yaml.SequenceNode):
-        return [_to_data(item, (*path, i), lines, file) for i, item in enumerate(node.value)]
-    value = yaml.SafeLoader(" ").construct_object(node)
-    if not isinstance(value, (str, int, float, bool, type(None))):
-        return str(value)  # dates and the like: let the schema call them the wrong type
-    return value
+
+    def _scalar(self, node: yaml.Node, path: Path_) -> object:
+        if not isinstance(node, yaml.ScalarNode):
+            raise self._error(node, path, "a key must be a plain value")
+        try:
+            value = self._constructor.construct_object(node)
+        except (yaml.YAMLError, ValueError, TypeError) as exc:
+            problem = getattr(exc, "problem", None) or str(exc)
+            raise self._error(node, path, f"cannot read {node.value!r}: {problem}") from None
+        if not isinstance(value, (str, int, float, bool, type(None))):
+            return str(value)  # dates and the like: the schema calls them the wrong type
+        return value
 
 
 def _first_error(
@@ -98,11 +171,29 @@ def _first_error(
 ) -> MissionError:
     """The pydantic error that comes first in the file, rephrased for people."""
     located = []
-    for error in exc.errors(include_url=False):
+    errors = exc.errors(include_url=False)
+    for error in errors:
         path = _data_path(error["loc"], data)
+        if error["type"] in ("union_tag_invalid", "union_tag_not_found"):
+            path = (*path, error["ctx"]["discriminator"].strip("'"))
+        elif error["type"] == "missing" and path and isinstance(path[-1], int):
+            path = path[:-1]  # a short list: say so at the list
+            error = {**error, "type": "too_short_list", "needs": _needed_items(errors, error)}
         located.append((nearest_line(lines, path), path, error))
-    line, path, error = min(located, key=lambda item: (item[0] or 0, len(item[1])))
-    return MissionError(file, line, path, _describe(error, path, data))
+    # Errors at a key the file has come before missing keys, then in file order.
+    line, path, error = min(
+        located, key=lambda item: (item[2]["type"] == "missing", item[0] or 0, len(item[1]))
+    )
+    return MissionError(file, line, path, _describe(error, path))
+
+
+def _needed_items(errors: list, short: dict) -> int:
+    """How many items a list must have, from the missing-item errors pydantic reports."""
+    parent = short["loc"][:-1]
+    return 1 + max(
+        e["loc"][-1] for e in errors
+        if e["type"] == "missing" and e["loc"][:-1] == parent and isinstance(e["loc"][-1], int)
+    )  # fmt: skip
 
 
 def _data_path(loc: tuple[str | int, ...], data: object) -> Path_:
@@ -124,26 +215,48 @@ def _data_path(loc: tuple[str | int, ...], data: object) -> Path_:
     return tuple(path)
 
 
-def _describe(error: dict, path: Path_, data: object) -> str:
+def _describe(error: dict, path: Path_) -> str:
     """A short message in the vocabulary of mission files."""
     kind = error["type"]
+    ctx = error.get("ctx", {})
     if kind == "missing":
         return "missing required key"
+    if kind == "too_short_list":
+        count = len(error["input"]) if isinstance(error.get("input"), list) else "fewer"
+        return f"needs {error['needs']} items, got {count}"
     if kind == "extra_forbidden":
         close = difflib.get_close_matches(str(path[-1]), known_keys(), n=1, cutoff=0.75)
         return f"unknown key (did you mean '{close[0]}'?)" if close else "unknown key"
     if kind == "union_tag_invalid":
-        tag = error["ctx"]["discriminator"].strip("'")
-        expected = error["ctx"]["expected_tags"]
-        return f"unknown {tag} {error['ctx']['tag']!r} (expected one of {expected})"
+        return f"unknown {path[-1]} {ctx['tag']!r} (expected one of {ctx['expected_tags']})"
     if kind == "union_tag_not_found":
-        tag = error["ctx"]["discriminator"].strip("'")
-        return f"missing required key '{tag}'"
+        return "missing required key"
     if kind == "literal_error":
-        return f"must be one of {error['ctx']['expected']}, got {error['input']!r}"
+        return f"must be one of {ctx['expected']}, got {error['input']!r}"
+    if kind in _BOUNDS:
+        return f"must be {_BOUNDS[kind]} {_number(next(iter(ctx.values())))}"
     if kind in ("too_short", "too_long") and isinstance(error.get("input"), list):
         return error["msg"].replace("Tuple", "list").replace("List", "list")
     message = error["msg"]
     if message.startswith("Value error, "):
         message = message[len("Value error, ") :]
     return message[0].lower() + message[1:]
+
+
+_BOUNDS = {
+    "greater_than": "greater than",
+    "greater_than_equal": "at least",
+    "less_than": "less than",
+    "less_than_equal": "at most",
+}
+
+
+def _number(value: object) -> str:
+    """A bound in words: multiples of π as such (π/2, not 1.5707963267948966)."""
+    if isinstance(value, float) and value != 0.0:
+        for denominator in (1, 2, 3, 4, 6, 12):
+            numerator = value * denominator / math.pi
+            if abs(numerator - round(numerator)) < 1e-12:
+                top = {1: "", -1: "-"}.get(round(numerator), f"{round(numerator)}")
+                return f"{top}π" + (f"/{denominator}" if denominator > 1 else "")
+    return f"{value:g}" if isinstance(value, float) else str(value)

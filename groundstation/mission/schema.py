@@ -13,7 +13,14 @@ import math
 import re
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, model_validator
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    field_validator,
+    model_validator,
+)
 
 from groundstation.vehicles import DEFAULT_PROFILE, PROFILES
 
@@ -28,8 +35,18 @@ def _parse_angle(value: object) -> object:
         match = _PI_EXPRESSION.match(value.lower().replace("π", "pi"))
         if match is None:
             raise ValueError(f"'{value}' is not an angle: use radians or an expression like pi/12")
-        angle = math.pi * float(match["num"] or 1.0) / float(match["den"] or 1.0)
+        denominator = float(match["den"] or 1.0)
+        if denominator == 0.0:
+            raise ValueError(f"'{value}' divides by zero")
+        angle = math.pi * float(match["num"] or 1.0) / denominator
         return -angle if match["sign"] == "-" else angle
+    return value
+
+
+def _not_bool(value: object) -> object:
+    """YAML's true/false must not pass for the numbers 1 and 0."""
+    if isinstance(value, bool):
+        raise ValueError(f"must be a number, not {str(value).lower()}")
     return value
 
 
@@ -53,12 +70,13 @@ class VehicleSpec(_Model):
     profile: str = DEFAULT_PROFILE
     initial_position_m: Vec3 | None = None
 
-    @model_validator(mode="after")
-    def _known_profile(self) -> VehicleSpec:
-        if self.profile not in PROFILES:
+    @field_validator("profile")
+    @classmethod
+    def _known_profile(cls, profile: str) -> str:
+        if profile not in PROFILES:
             known = ", ".join(sorted(PROFILES))
-            raise ValueError(f"unknown profile '{self.profile}' (known: {known})")
-        return self
+            raise ValueError(f"unknown profile '{profile}' (known: {known})")
+        return profile
 
 
 class FleetSpec(_Model):
@@ -66,12 +84,6 @@ class FleetSpec(_Model):
 
     driver: Literal["sim", "crazyflie", "mavlink"] = "sim"
     vehicles: tuple[VehicleSpec, VehicleSpec]
-
-    @model_validator(mode="after")
-    def _distinct_names(self) -> FleetSpec:
-        if self.vehicles[0].name == self.vehicles[1].name:
-            raise ValueError("the two vehicles must be named cf1 and cf2")
-        return self
 
 
 class MocapSpec(_Model):
@@ -90,13 +102,18 @@ class MocapSpec(_Model):
     latency_s: NonNegative = 0.0
     dropout_rate: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.0
 
+    @field_validator("bodies")
+    @classmethod
+    def _every_body(cls, bodies: dict[str, str]) -> dict[str, str]:
+        missing = {"cf1", "cf2", "box"} - set(bodies)
+        if missing:
+            raise ValueError(f"must name every body; missing: {', '.join(sorted(missing))}")
+        return bodies
+
     @model_validator(mode="after")
     def _host_for_real_mocap(self) -> MocapSpec:
         if self.kind != "sim" and not self.host:
             raise ValueError(f"mocap kind '{self.kind}' needs a host")
-        missing = {"cf1", "cf2", "box"} - set(self.bodies)
-        if missing:
-            raise ValueError(f"bodies must name every body; missing: {', '.join(sorted(missing))}")
         return self
 
 
@@ -361,7 +378,7 @@ Step = Annotated[
 class Mission(_Model):
     """A whole mission file."""
 
-    version: Literal[1]
+    version: Annotated[Literal[1], BeforeValidator(_not_bool)]
     name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")]
     description: str = ""
     fleet: FleetSpec

@@ -21,6 +21,7 @@ from groundstation.box import (
     tipping_reference,
 )
 from groundstation.box import pivot_point as box_pivot
+from groundstation.constants import GRAVITY_M_S2
 from groundstation.formation import sag_profile
 from groundstation.mission.plan import (
     PlannedStep,
@@ -28,6 +29,7 @@ from groundstation.mission.plan import (
     build_plan,
     initial_vehicle_positions,
     roll_face_starts,
+    vehicle_profiles,
 )
 from groundstation.mission.schema import (
     ContactSpec,
@@ -47,6 +49,7 @@ _URI_SCHEMES = {
 }
 _PATH_START_TOLERANCE_M = 0.05
 _SAMPLE_PERIOD_S = 0.05
+_MIN_THRUST_MARGIN = 1.3
 
 
 def check_geometry(loaded: LoadedMission) -> None:
@@ -87,6 +90,9 @@ def check_geometry(loaded: LoadedMission) -> None:
 def _check_fleet(loaded: LoadedMission) -> None:
     mission = loaded.mission
     fleet = mission.fleet
+    if fleet.vehicles[0].name == fleet.vehicles[1].name:
+        message = f"both vehicles are named {fleet.vehicles[1].name}: name them cf1 and cf2"
+        raise loaded.error(("fleet", "vehicles", 1, "name"), message)
     for index, vehicle in enumerate(fleet.vehicles):
         path: Path_ = ("fleet", "vehicles", index)
         schemes = _URI_SCHEMES[fleet.driver]
@@ -100,6 +106,15 @@ def _check_fleet(loaded: LoadedMission) -> None:
         position = vehicle.initial_position_m
         if position is not None and not mission.safety.geofence.contains(position):
             raise loaded.error((*path, "initial_position_m"), "outside the geofence")
+    cable_share = mission.cable.linear_density_kg_m * GRAVITY_M_S2 * mission.cable.length_m / 2
+    for profile in vehicle_profiles(mission):
+        needed = profile.weight_n + cable_share
+        if profile.max_thrust_n <= needed:
+            message = (
+                f"a {profile.name} cannot lift itself and half this cable: needs "
+                f"{needed:.2f} N, has {profile.max_thrust_n:.2f} N"
+            )
+            raise loaded.error(("cable", "linear_density_kg_m"), message)
     cf1, cf2 = initial_vehicle_positions(mission)
     gap = float(np.linalg.norm(cf2 - cf1))
     if gap >= mission.cable.length_m:
@@ -175,6 +190,15 @@ def physics_warnings(loaded: LoadedMission) -> list[Finding]:
         if isinstance(spec, RollStep) and step.roll is not None and step.roll.final_tip_rad:
             message = "not a whole number of faces: the box is left balanced on its edge"
             found.append(loaded.warning((*path, "angle_rad"), message))
+    cable_share = mission.cable.linear_density_kg_m * GRAVITY_M_S2 * length / 2
+    for profile in vehicle_profiles(mission):
+        margin = profile.max_thrust_n / (profile.weight_n + cable_share)
+        if margin < _MIN_THRUST_MARGIN:
+            message = (
+                f"a {profile.name} with half this cable has thrust/weight {margin:.2f}: "
+                "too little to control it"
+            )
+            found.append(loaded.warning(("cable", "linear_density_kg_m"), message))
     if mission.plan[-1].action != "land":
         message = "the plan does not end with land; the station lands after it"
         found.append(loaded.warning(("plan", len(mission.plan) - 1), message))

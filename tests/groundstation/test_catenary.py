@@ -108,14 +108,18 @@ def test_forces_are_tangent_and_match_tension_formula(case) -> None:
     assume(lam > 0.01)
     solution = solve_catenary(p1, p2, length_m, lam)
     assume(solution.span > 1e-4 and solution.parameter > 1e-4)
-    points = solution.sample(200001)
-    for force, end, inward in ((solution.force_on_1, 0, 1), (solution.force_on_2, -1, -2)):
-        tangent = points[inward] - points[end]
+    h = 1e-7 * solution.parameter
+    for force, x, inward in (
+        (solution.force_on_1, 0.0, 1.0),
+        (solution.force_on_2, solution.span, -1.0),
+    ):
+        slope = float(solution.height_at(x + h) - solution.height_at(x - h)) / (2 * h)
+        tangent = inward * np.append(solution.direction[:2], slope)
         tangent /= np.linalg.norm(tangent)
-        assert float(np.dot(force / np.linalg.norm(force), tangent)) == pytest.approx(1, abs=1e-4)
+        assert float(np.dot(force / np.linalg.norm(force), tangent)) == pytest.approx(1, abs=1e-6)
         # T = λ g (a + height of the end above the vertex)
-        height = points[end][2] - solution.vertex[2]
-        expected = lam * GRAVITY_M_S2 * (solution.parameter + height)
+        end = p1 if inward > 0 else p2
+        expected = lam * GRAVITY_M_S2 * (solution.parameter + end[2] - solution.vertex[2])
         assert np.linalg.norm(force) == pytest.approx(expected, rel=1e-7)
 
 
