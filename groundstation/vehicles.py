@@ -73,15 +73,15 @@ PROFILES: dict[str, VehicleProfile] = {
         ),
         VehicleProfile(
             name="crazyflie21",
-            description="Bitcraze Crazyflie 2.1 (brushed) with mocap markers",
-            mass_kg=0.032,
+            description="Bitcraze Crazyflie 2.1 (brushed)",
+            mass_kg=0.029,
             arm_length_m=0.046,
             max_thrust_n=4 * 0.1125,
             inertia_kg_m2=(16.571710e-6, 16.655602e-6, 29.261652e-6),
             thrust_to_torque_m=0.006,
             requires_arming=False,
             source="firmware platform_defaults_cf2.h (THRUST_MAX per motor, arm); inertia from "
-            "the Crazyswarm2 simulator model; mass 29 g plus markers",
+            "the Crazyswarm2 simulator model; CF_MASS 29 g",
         ),
         VehicleProfile(
             name="crazyflie21_brushless",
