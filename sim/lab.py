@@ -202,9 +202,10 @@ class SimLab:
             for name, firmware in zip(VEHICLES, self._firmware, strict=True)
         }
         # Let each firmware see where it stands, so it can plan a take-off before any step.
+        self._states = self._read_states()
         self._actuation: list[Actuation | None] = [
-            firmware.step(self._body_state(index), 0.0)
-            for index, firmware in enumerate(self._firmware)
+            firmware.step(state, 0.0)
+            for firmware, state in zip(self._firmware, self._states, strict=True)
         ]
         spec = mission.mocap
         self.mocap = EmulatedMocap(
@@ -275,7 +276,7 @@ class SimLab:
         client, robot, n = self.world.client, self.world.robot, self.world.segments
         vehicles = {}
         for index, name in enumerate(VEHICLES):
-            state = self._body_state(index)
+            state = self._states[index]
             actuation = self._actuation[index]
             vehicles[name] = VehicleTruth(
                 position=np.array(state.position),
@@ -312,65 +313,55 @@ class SimLab:
 
     # --- the loop -----------------------------------------------------------------------
 
-    def _body_state(self, index: int) -> BodyState:
-        """cf1 or cf2 as its onboard estimator sees it (the exact state: mocap-grade)."""
+    def _read_states(self) -> tuple[BodyState, BodyState]:
+        """cf1 and cf2 as their onboard estimators see them (the exact state: mocap-grade)."""
         client, robot = self.world.client, self.world.robot
-        if index == 0:
-            position, q = pybullet.getBasePositionAndOrientation(robot, physicsClientId=client)
-            velocity, omega = pybullet.getBaseVelocity(robot, physicsClientId=client)
-        else:
-            link = pybullet.getLinkState(
-                robot, self.world.cf2_link, computeLinkVelocity=1, physicsClientId=client
-            )
-            position, q, velocity, omega = link[0], link[1], link[6], link[7]
-        return BodyState(position, velocity, q, rotate_into_body(q, omega))
+        position, q = pybullet.getBasePositionAndOrientation(robot, client)
+        velocity, omega = pybullet.getBaseVelocity(robot, client)
+        cf1 = BodyState(position, velocity, q, rotate_into_body(q, omega))
+        link = pybullet.getLinkState(robot, self.world.cf2_link, 1, 0, client)
+        cf2 = BodyState(link[0], link[6], link[1], rotate_into_body(link[1], link[7]))
+        return cf1, cf2
 
     def _physics_step(self) -> None:
         """One physics step: each quad's firmware, its thrust and torques, then the solver.
 
         This is the simulator's inner loop (500 times per simulated second): plain floats,
-        no numpy, as few PyBullet calls as possible.
+        no numpy, each body's state read once per step.
         """
         client, robot = self.world.client, self.world.robot
         now = self.time_s
         world_frame = pybullet.WORLD_FRAME
-        for index, firmware in enumerate(self._firmware):
-            state = self._body_state(index)
-            actuation = firmware.step(state, now)
+        links = (-1, self.world.cf2_link)
+        for index in (0, 1):
+            state = self._states[index]
+            actuation = self._firmware[index].step(state, now)
             self._actuation[index] = actuation
             if not actuation.motors_on:
                 continue
-            link = -1 if index == 0 else self.world.cf2_link
-            q = state.quaternion_xyzw
+            x, y, z, w = q = state.quaternion_xyzw
             thrust = actuation.thrust_n
-            x, y, z, w = q
-            force = (
-                2.0 * (x * z + w * y) * thrust,
-                2.0 * (y * z - w * x) * thrust,
-                (1.0 - 2.0 * (x * x + y * y)) * thrust,
-            )
-            pybullet.applyExternalForce(
-                robot, link, force, state.position, world_frame, physicsClientId=client
-            )
-            pybullet.applyExternalTorque(
-                robot,
-                link,
-                rotate_into_world(q, actuation.torque_body_nm),
-                world_frame,
-                physicsClientId=client,
-            )
-        pybullet.stepSimulation(physicsClientId=client)
+            force = (2.0 * (x * z + w * y) * thrust, 2.0 * (y * z - w * x) * thrust,
+                     (1.0 - 2.0 * (x * x + y * y)) * thrust)  # fmt: skip
+            torque = rotate_into_world(q, actuation.torque_body_nm)
+            link = links[index]
+            pybullet.applyExternalForce(robot, link, force, state.position, world_frame, client)
+            pybullet.applyExternalTorque(robot, link, torque, world_frame, client)
+        pybullet.stepSimulation(client)
         self._steps += 1
+        self._states = self._read_states()
         # Mocap interpolates between the two steps around each capture time: record only those.
         if self.time_s >= self.mocap.next_frame_time_s - self.mocap.latency_s - self._dt:
             self.mocap.record(self.time_s, self._poses())
 
     def _poses(self) -> dict[str, BodyPose]:
-        client, robot = self.world.client, self.world.robot
-        cf1 = pybullet.getBasePositionAndOrientation(robot, physicsClientId=client)
-        cf2 = pybullet.getLinkState(robot, self.world.cf2_link, physicsClientId=client)
-        box = pybullet.getBasePositionAndOrientation(self.world.box, physicsClientId=client)
-        return {"cf1": BodyPose(*cf1), "cf2": BodyPose(cf2[0], cf2[1]), "box": BodyPose(*box)}
+        cf1, cf2 = self._states
+        box = pybullet.getBasePositionAndOrientation(self.world.box, self.world.client)
+        return {
+            "cf1": BodyPose(cf1.position, cf1.quaternion_xyzw),
+            "cf2": BodyPose(cf2.position, cf2.quaternion_xyzw),
+            "box": BodyPose(*box),
+        }
 
     def _cable_force(self, index: int) -> np.ndarray:
         """Force of the cable on a quad, from the reaction in the joint at that end (world, N)."""

@@ -8,6 +8,7 @@ emulate an occluded rigid body). Same seed, same frames.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -43,13 +44,19 @@ class MocapFrame:
 
 
 def _lerp_pose(a: BodyPose, b: BodyPose, f: float) -> BodyPose:
-    position = tuple(pa + f * (pb - pa) for pa, pb in zip(a.position, b.position, strict=True))
-    qa, qb = a.quaternion_xyzw, b.quaternion_xyzw
-    if sum(x * y for x, y in zip(qa, qb, strict=True)) < 0.0:
-        qb = tuple(-x for x in qb)
-    q = [x + f * (y - x) for x, y in zip(qa, qb, strict=True)]
-    norm = math.sqrt(sum(x * x for x in q))
-    return BodyPose(position, tuple(x / norm for x in q))  # type: ignore[arg-type]
+    """Pose a fraction ``f`` of the way from ``a`` to ``b`` (normalised quaternion lerp)."""
+    ax, ay, az = a.position
+    bx, by, bz = b.position
+    qx, qy, qz, qw = a.quaternion_xyzw
+    rx, ry, rz, rw = b.quaternion_xyzw
+    if qx * rx + qy * ry + qz * rz + qw * rw < 0.0:
+        rx, ry, rz, rw = -rx, -ry, -rz, -rw
+    x, y, z, w = qx + f * (rx - qx), qy + f * (ry - qy), qz + f * (rz - qz), qw + f * (rw - qw)
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    return BodyPose(
+        (ax + f * (bx - ax), ay + f * (by - ay), az + f * (bz - az)),
+        (x / norm, y / norm, z / norm, w / norm),
+    )
 
 
 class EmulatedMocap:
@@ -69,6 +76,7 @@ class EmulatedMocap:
         self.latency_s = latency_s
         self.dropout_rate = dropout_rate
         self._rng = np.random.default_rng(seed)
+        self._draws: list[list[list[float]]] = []
         self._history: deque[tuple[float, dict[str, BodyPose]]] = deque()
         self._blocked_until: dict[str, float] = {}
         self._next_index = 0
@@ -102,40 +110,52 @@ class EmulatedMocap:
         capture_time = index * self.period_s
         truth = self._true_poses_at(max(capture_time - self.latency_s, 0.0))
         poses = {}
-        for body in BODIES:
-            # Draw every random number whether the body is seen or not: frames stay identical
-            # for a seed whatever is blocked.
-            dropped = self._rng.random() < self.dropout_rate
-            noise = self._rng.standard_normal(6) * self.noise_std_m
-            if dropped or capture_time < self._blocked_until.get(body, -math.inf):
+        # Every random number is drawn whether the body is seen or not: frames stay identical
+        # for a seed whatever is blocked.
+        for body, draw in zip(BODIES, self._next_draws(), strict=True):
+            if draw[0] < self.dropout_rate or capture_time < self._blocked_until.get(body, -1.0):
                 continue
-            poses[body] = self._noisy(truth[body], noise)
+            poses[body] = self._noisy(truth[body], draw[1:])
         return MocapFrame(index, capture_time, poses)
+
+    def _next_draws(self) -> list[list[float]]:
+        """One frame's random numbers per body: [uniform, 6 × N(0, σ)], drawn in blocks."""
+        if not self._draws:
+            block = 256
+            uniform = self._rng.random((block, len(BODIES), 1))
+            normal = self._rng.standard_normal((block, len(BODIES), 6)) * self.noise_std_m
+            self._draws = np.concatenate([uniform, normal], axis=2).tolist()[::-1]
+        return self._draws.pop()
 
     def _true_poses_at(self, time_s: float) -> dict[str, BodyPose]:
         history = self._history
         if time_s <= history[0][0]:
             return history[0][1]
-        for (t0, p0), (t1, p1) in zip(history, list(history)[1:], strict=False):
+        for (t0, p0), (t1, p1) in itertools.pairwise(history):
             if t0 <= time_s <= t1:
                 f = (time_s - t0) / (t1 - t0) if t1 > t0 else 0.0
                 return {body: _lerp_pose(p0[body], p1[body], f) for body in p0}
         return history[-1][1]
 
     @staticmethod
-    def _noisy(pose: BodyPose, noise: np.ndarray) -> BodyPose:
-        if not noise.any():
+    def _noisy(pose: BodyPose, noise: list[float]) -> BodyPose:
+        nx, ny, nz, rx, ry, rz = noise
+        if not (nx or ny or nz or rx or ry or rz):
             return pose
-        position = tuple(p + float(n) for p, n in zip(pose.position, noise[:3], strict=True))
-        # Small rotation noise: a rotation vector of position noise over the marker lever arm.
-        rx, ry, rz = (float(n) / MARKER_RADIUS_M for n in noise[3:])
-        x, y, z, w = pose.quaternion_xyzw
-        dx, dy, dz, dw = 0.5 * rx, 0.5 * ry, 0.5 * rz, 1.0
-        q = (
-            dw * x + dx * w + dy * z - dz * y,
-            dw * y - dx * z + dy * w + dz * x,
-            dw * z + dx * y - dy * x + dz * w,
-            dw * w - dx * x - dy * y - dz * z,
+        px, py, pz = pose.position
+        # Small rotation noise: a rotation vector of position noise over the marker lever arm,
+        # applied as the quaternion (r/2, 1) times the pose's.
+        dx, dy, dz = (
+            (0.5 / MARKER_RADIUS_M) * rx,
+            (0.5 / MARKER_RADIUS_M) * ry,
+            (0.5 / MARKER_RADIUS_M) * rz,
         )
-        norm = math.sqrt(sum(c * c for c in q))
-        return BodyPose(position, tuple(c / norm for c in q))  # type: ignore[arg-type]
+        x, y, z, w = pose.quaternion_xyzw
+        qx, qy, qz = (
+            x + dx * w + dy * z - dz * y,
+            y - dx * z + dy * w + dz * x,
+            (z + dx * y - dy * x + dz * w),
+        )
+        qw = w - dx * x - dy * y - dz * z
+        norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+        return BodyPose((px + nx, py + ny, pz + nz), (qx / norm, qy / norm, qz / norm, qw / norm))

@@ -87,3 +87,21 @@ def wrapped_start(
         [centre + r1, centre + p1 + [-out, -out, 0], centre + p2 + [-out, out, 0], centre + r2]
     )
     return (centre + r1, centre + r2), polyline, contact
+
+
+def zoned_mission(default_friction: float, zone_friction: float) -> Mission:
+    """The test mission with a zone of other friction over 1 m < x < 3.5 m."""
+    text = TEMPLATE.format(
+        profile="crazybolt",
+        friction=default_friction,
+        density=0.01,
+        noise=0.0,
+        latency=0.0,
+        dropout=0.0,
+    )
+    text = text.replace(
+        f"surface: {{friction: {default_friction}}}",
+        f"surface: {{friction: {default_friction}, zones: [{{min_m: [1.0, -1.0], "
+        f"max_m: [3.5, 1.0], friction: {zone_friction}}}]}}",
+    )
+    return parse_mission(text, "sim_test.yaml").mission

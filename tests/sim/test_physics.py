@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pybullet
 import pytest
 
 from groundstation.box import (
@@ -17,7 +18,7 @@ from groundstation.box import (
 from groundstation.catenary import solve_catenary
 from groundstation.constants import GRAVITY_M_S2
 from sim.onboard import FullState
-from tests.sim.conftest import BOX, make_mission, wrapped_start
+from tests.sim.conftest import BOX, make_mission, wrapped_start, zoned_mission
 
 pytestmark = pytest.mark.slow
 
@@ -148,3 +149,32 @@ def test_a_crazyflie_pair_cannot_tip_the_box_but_brushless_quads_can(build_lab) 
         results[profile] = max(tilts)
     assert results["crazyflie21"] < math.radians(20)
     assert results["crazyflie21_brushless"] > math.radians(40)
+
+
+@pytest.mark.parametrize(
+    ("box_x", "mu"), [(0.0, 0.2), (1.5, 0.6)], ids=["default floor", "friction zone"]
+)
+@pytest.mark.parametrize("push", [0.7, 1.3])
+def test_box_friction_limit_on_the_floor_and_in_zones(build_lab, box_x, mu, push) -> None:
+    """A horizontal push at the centre of mass: below μ m g the box stays, above it slides
+    with a = (F − μ m g) / m (Coulomb friction, the tiles' μ times the box's 1.0)."""
+    lab = build_lab(zoned_mission(0.2, 0.6), box_pose=(box_x, 0.0, 0.0))
+    weight = BOX.mass_kg * GRAVITY_M_S2
+    force = push * mu * weight
+    client, box = lab.world.client, lab.world.box
+    lab.run_for(0.2)
+    start = lab.truth().box.position
+    duration = 1.0
+    end = lab.time_s + duration
+    while lab.time_s < end - 1e-9:
+        position = lab.truth().box.position
+        pybullet.applyExternalForce(
+            box, -1, (force, 0, 0), tuple(position), pybullet.WORLD_FRAME, physicsClientId=client
+        )
+        lab._physics_step()
+    moved = lab.truth().box.position[0] - start[0]
+    if push < 1.0:
+        assert abs(moved) < 0.002
+    else:
+        expected = 0.5 * (force - mu * weight) / BOX.mass_kg * duration**2
+        assert moved == pytest.approx(expected, rel=0.1)
