@@ -277,6 +277,14 @@ def quad_target(
         ValueError: if ``offset_b`` is not a finite 3-vector.
     """
     offset = _vector3("offset_b", offset_b)
+    positions, velocities, accelerations = quad_targets(reference, offset[None, :])
+    return positions[0], velocities[0], accelerations[0]
+
+
+def quad_targets(
+    reference: BoxReference, offsets_b: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """:func:`quad_target` for several points at once: offsets (k, 3) → three (k, 3) arrays."""
     yaw_rate, tip_rate = reference.yaw_rate_rad_s, reference.tip_rate_rad_s
     rz, ry = _rot_z(reference.yaw_rad), _rot_y(reference.tip_rad)
     rz_d, ry_d = rz @ _HAT_E3, ry @ _HAT_E2  # dRz/dψ, dRy/dφ
@@ -291,9 +299,9 @@ def quad_target(
         + reference.tip_acceleration_rad_s2 * rz @ ry_d
     )
     return (
-        reference.position + rotation @ offset,
-        reference.velocity + rotation_dot @ offset,
-        reference.acceleration + rotation_ddot @ offset,
+        reference.position + offsets_b @ rotation.T,
+        reference.velocity + offsets_b @ rotation_dot.T,
+        reference.acceleration + offsets_b @ rotation_ddot.T,
     )
 
 
@@ -520,3 +528,14 @@ def friction_threshold(box: BoxGeometry, contact_height_m: float, gamma_rad: flo
     if denominator == 0.0:
         return math.inf
     return box.length_m * cos_g / denominator
+
+
+def tilt_of(quaternion_xyzw: tuple[float, float, float, float]) -> float:
+    """Rotation of a box away from resting flat on any of its faces (rad, 0 at rest).
+
+    The smallest angle between world z and any of the box's body axes (either sign).
+    """
+    x, y, z, w = quaternion_xyzw
+    # World-z components of the body axes: the third row of the rotation matrix.
+    row = (2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y))
+    return math.acos(min(1.0, max(abs(c) for c in row)))

@@ -39,6 +39,28 @@ def _check(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _speed(text: str) -> float | None:
+    """--speed: realtime (1.0), max (None), or a positive factor."""
+    if text == "realtime":
+        return 1.0
+    if text == "max":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not realtime, max or a number") from None
+    if not (value > 0 and value != float("inf")):
+        raise argparse.ArgumentTypeError(f"speed must be positive, got {text}")
+    return value
+
+
+def _fly(args: argparse.Namespace) -> int:
+    """Fly a mission; see groundstation.flight for the loop."""
+    from groundstation.flight import fly  # heavy imports (PyBullet) only when flying
+
+    return fly(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every sub-command."""
     parser = argparse.ArgumentParser(
@@ -50,6 +72,28 @@ def build_parser() -> argparse.ArgumentParser:
     check = commands.add_parser("check", help="validate a mission and print what it will do")
     check.add_argument("mission", metavar="MISSION.yaml")
     check.set_defaults(handler=_check)
+
+    fly = commands.add_parser("fly", help="fly a mission (the simulated lab by default)")
+    fly.add_argument("mission", metavar="MISSION.yaml")
+    fly.add_argument(
+        "--fleet", choices=("sim", "crazyflie", "mavlink"), help="override the mission's driver"
+    )
+    fly.add_argument(
+        "--speed",
+        type=_speed,
+        default=1.0,
+        metavar="realtime|max|FACTOR",
+        help="pace of the simulated lab (default realtime)",
+    )
+    fly.add_argument("--headless", action="store_true", help="no dashboard")
+    fly.add_argument("--seed", type=int, default=0, help="seed of the simulated mocap noise")
+    fly.add_argument("--log", metavar="FILE.mcap", help="flight log file")
+    fly.add_argument("--no-log", action="store_true", help="do not record a flight log")
+    fly.add_argument("--metrics", metavar="FILE.json", help="write the flight's metrics")
+    fly.add_argument("--dashboard-host", default="127.0.0.1")
+    fly.add_argument("--dashboard-port", type=int, default=8080)
+    fly.add_argument("--quiet", action="store_true", help="print only the final table")
+    fly.set_defaults(handler=_fly)
     return parser
 
 

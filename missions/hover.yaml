@@ -20,7 +20,8 @@ fleet:
 mocap:
   kind: sim
   rate_hz: 120
-  noise_std_m: 0.0005
+  noise_std_m: 0.001
+  latency_s: 0.01
 
 cable:
   length_m: 1.0

@@ -22,12 +22,12 @@ step, and mocap frames are interpolated to their exact capture times.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 import pybullet
 
+from groundstation.box import tilt_of
 from groundstation.mission.plan import initial_vehicle_positions
 from groundstation.mission.schema import Mission
 from groundstation.vehicles import VehicleProfile, get_profile
@@ -392,11 +392,3 @@ def rotate_into_body(q: tuple[float, ...], v: tuple[float, ...]) -> tuple[float,
     """R(q)ᵀ v for a unit quaternion (x, y, z, w)."""
     x, y, z, w = q
     return rotate_into_world((-x, -y, -z, w), v)
-
-
-def tilt_of(q: tuple[float, ...]) -> float:
-    """Rotation of a box away from resting flat on any face (rad, 0 … π/4)."""
-    x, y, z, w = q
-    # World-z components of the body axes: row 3 of the rotation matrix.
-    row = (2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y))
-    return math.acos(min(1.0, max(abs(c) for c in row)))

@@ -448,7 +448,7 @@ WRONG_TYPES = [
     ),
     pytest.param(
         HOVER,
-        "noise_std_m: 0.0005",
+        "noise_std_m: 0.001",
         "noise_std_m: yes",
         "mocap.noise_std_m",
         "valid number",
@@ -552,7 +552,7 @@ def test_integer_where_a_float_is_expected_is_fine() -> None:
 
 def test_exponent_notation_is_a_number() -> None:
     # 5e-4 is a number in YAML 1.2 and JSON; PyYAML's YAML 1.1 resolver reads it as a string.
-    mission = loaded(edit(HOVER, "noise_std_m: 0.0005", "noise_std_m: 5e-4")).mission
+    mission = loaded(edit(HOVER, "noise_std_m: 0.001", "noise_std_m: 5e-4")).mission
     assert mission.mocap.noise_std_m == pytest.approx(5e-4)
 
 
@@ -829,15 +829,15 @@ OUT_OF_RANGE = [
     ),
     pytest.param(
         HOVER,
-        "noise_std_m: 0.0005",
-        "noise_std_m: 0.0005\n  dropout_rate: 1.0",
+        "noise_std_m: 0.001",
+        "noise_std_m: 0.001\n  dropout_rate: 1.0",
         "mocap.dropout_rate",
         "less than 1",
         id="dropout-1",
     ),
     pytest.param(
         HOVER,
-        "noise_std_m: 0.0005",
+        "noise_std_m: 0.001",
         "noise_std_m: -0.1",
         "mocap.noise_std_m",
         "must be at least 0",

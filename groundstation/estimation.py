@@ -1,0 +1,212 @@
+"""Estimates from mocap: each body's smoothed motion, the box's yaw and tilt, the cable's pull.
+
+Mocap gives poses only. Velocity and acceleration come from least-squares polynomial fits over
+short sliding windows (a line over ~50 ms for velocity, a parabola over ~250 ms for
+acceleration: double-differencing 1 mm noise at 120 Hz would give tens of m/s²). The box's yaw
+is kept continuous and taken modulo its square footprint's symmetry (a quarter turn), so that
+it survives rolls onto other faces. The cable's pull on a quad is what its thrust does not
+explain of its motion: F = m (a + g e3) − thrust R e3.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+
+from groundstation.box import tilt_of
+from groundstation.constants import GRAVITY_M_S2
+from groundstation.types import BoxState, Pose, VehicleState, vector
+
+_E3 = np.array([0.0, 0.0, 1.0])
+_ZERO = vector((0.0, 0.0, 0.0))
+
+
+_WEIGHTS: dict[tuple[bytes, int], np.ndarray] = {}
+
+
+def _derivative_weights(offsets_us: np.ndarray, degree: int) -> np.ndarray:
+    """Rows k = 0..degree: weights that give the k-th derivative at the last sample of the
+    least-squares polynomial fit through samples at these time offsets (µs, last = 0).
+
+    Mocap frames come on a fixed grid, so the same few offset patterns recur: the fit is a
+    cached matrix product, not a solve per tick.
+    """
+    key = (offsets_us.tobytes(), degree)
+    weights = _WEIGHTS.get(key)
+    if weights is None:
+        if len(_WEIGHTS) > 4096:
+            _WEIGHTS.clear()
+        basis = np.vander(offsets_us * 1e-6, degree + 1, increasing=True)
+        factorial = np.array([math.factorial(k) for k in range(degree + 1)])[:, None]
+        weights = _WEIGHTS[key] = np.linalg.pinv(basis) * factorial
+    return weights
+
+
+def _fit_derivatives(times: np.ndarray, values: np.ndarray, degree: int) -> np.ndarray:
+    """Derivatives at the last sample of a least-squares polynomial fit: rows 0..degree."""
+    offsets = np.rint((times - times[-1]) * 1e6)
+    return _derivative_weights(offsets, degree) @ values
+
+
+class BodyTracker:
+    """Smoothed position, velocity and acceleration of one rigid body from its mocap poses."""
+
+    def __init__(self, velocity_window_s: float = 0.05, acceleration_window_s: float = 0.25):
+        self._velocity_window_s = velocity_window_s
+        self._acceleration_window_s = acceleration_window_s
+        self._times: deque[float] = deque()
+        self._points: deque[tuple[float, float, float]] = deque()
+        self.pose: Pose | None = None
+        self.last_seen_s: float | None = None
+        self.velocity = _ZERO
+        self.acceleration = _ZERO
+
+    def update(self, time_s: float, pose: Pose) -> None:
+        """Take a new pose captured at ``time_s``."""
+        self.pose = pose
+        self.last_seen_s = time_s
+        times, points = self._times, self._points
+        times.append(time_s)
+        points.append(tuple(pose.position))
+        while times[0] < time_s - self._acceleration_window_s:
+            times.popleft()
+            points.popleft()
+        all_times = np.array(times)
+        all_points = np.array(points)
+        recent = int(np.searchsorted(all_times, time_s - self._velocity_window_s))
+        if len(all_times) - recent >= 2:
+            fit = _fit_derivatives(all_times[recent:], all_points[recent:], 1)
+            self.velocity = vector(fit[1])
+        if len(all_times) >= 5:
+            self.acceleration = vector(_fit_derivatives(all_times, all_points, 2)[2])
+
+    def age_s(self, now_s: float) -> float:
+        """Time since the body was last seen (inf if never)."""
+        return math.inf if self.last_seen_s is None else now_s - self.last_seen_s
+
+
+class TensionEstimator:
+    """The cable's pull on a quad, from its commanded thrust and its measured acceleration.
+
+    F = m (a + g e3) − thrust R e3, low-passed with time constant ``time_constant_s``.
+    """
+
+    def __init__(self, mass_kg: float, time_constant_s: float = 0.15) -> None:
+        self._mass = mass_kg
+        self._tau = time_constant_s
+        self._last_s: float | None = None
+        self.force_n: np.ndarray | None = None
+
+    def update(self, time_s: float, tracker: BodyTracker, thrust_n: float) -> None:
+        """Fold in one tick; a NaN thrust (unknown) leaves the estimate unchanged."""
+        if tracker.pose is None or not math.isfinite(thrust_n):
+            return
+        body_z = tracker.pose.rotation()[:, 2]
+        raw = self._mass * (tracker.acceleration + GRAVITY_M_S2 * _E3) - thrust_n * body_z
+        if self.force_n is None or self._last_s is None:
+            self.force_n = raw
+        else:
+            blend = min(1.0, (time_s - self._last_s) / self._tau)
+            self.force_n = self.force_n + blend * (raw - self.force_n)
+        self._last_s = time_s
+
+
+class BoxYaw:
+    """The box's heading, continuous in time and modulo a quarter turn (a square footprint).
+
+    Any face may be the front of a cube, and after a roll its body x axis may point up; the
+    heading is that of its most horizontal body axis, shifted by quarter turns to stay nearest
+    the previous estimate (initially the mission's yaw).
+    """
+
+    def __init__(self, initial_rad: float) -> None:
+        self.yaw_rad = initial_rad
+
+    def update(self, pose: Pose) -> float:
+        rotation = pose.rotation()
+        axis = int(np.argmin(np.abs(rotation[2])))
+        heading = math.atan2(rotation[1, axis], rotation[0, axis])
+        quarter = math.pi / 2
+        turns = round((self.yaw_rad - heading) / quarter)
+        self.yaw_rad = heading + turns * quarter
+        return self.yaw_rad
+
+
+def vehicle_state(tracker: BodyTracker, now_s: float) -> VehicleState | None:
+    """The tracker's estimate as a VehicleState, or None before the first pose."""
+    if tracker.pose is None:
+        return None
+    return VehicleState(
+        position=vector(tracker.pose.position),
+        velocity=tracker.velocity,
+        acceleration=tracker.acceleration,
+        yaw_rad=tracker.pose.yaw_rad,
+        age_s=tracker.age_s(now_s),
+    )
+
+
+def box_state(tracker: BodyTracker, yaw: BoxYaw, yaw_rate: float, now_s: float) -> BoxState | None:
+    """The box estimate, or None before the first pose."""
+    if tracker.pose is None:
+        return None
+    return BoxState(
+        position=vector(tracker.pose.position),
+        velocity=tracker.velocity,
+        yaw_rad=yaw.yaw_rad,
+        yaw_rate_rad_s=yaw_rate,
+        tilt_rad=tilt_of(tuple(tracker.pose.quaternion_xyzw)),
+        age_s=tracker.age_s(now_s),
+    )
+
+
+class Estimator:
+    """All the station knows of the lab, updated once per mocap frame.
+
+    Args:
+        masses_kg: each quad's mass, for its tension estimate.
+        initial_box_yaw_rad: the box's yaw at the start (resolves its quarter-turn symmetry).
+    """
+
+    def __init__(self, masses_kg: dict[str, float], initial_box_yaw_rad: float) -> None:
+        self.trackers = {name: BodyTracker() for name in (*masses_kg, "box")}
+        self.tensions = {name: TensionEstimator(mass) for name, mass in masses_kg.items()}
+        self._box_yaw = BoxYaw(initial_box_yaw_rad)
+        self._yaw_history: deque[tuple[float, float]] = deque(maxlen=7)
+
+    def update(self, time_s: float, poses: dict[str, Pose], thrusts_n: dict[str, float]) -> None:
+        """Fold in one frame captured at ``time_s`` and the quads' current thrusts."""
+        for name, pose in poses.items():
+            tracker = self.trackers.get(name)
+            if tracker is not None:
+                tracker.update(time_s, pose)
+        box_pose = poses.get("box")
+        if box_pose is not None:
+            self._yaw_history.append((time_s, self._box_yaw.update(box_pose)))
+        for name, tension in self.tensions.items():
+            tension.update(time_s, self.trackers[name], thrusts_n.get(name, math.nan))
+
+    def vehicle(self, name: str, now_s: float) -> VehicleState | None:
+        """A quad's state, or None before it was seen."""
+        return vehicle_state(self.trackers[name], now_s)
+
+    def box(self, now_s: float) -> BoxState | None:
+        """The box's state, or None before it was seen."""
+        history = self._yaw_history
+        rate = 0.0
+        if len(history) >= 2 and history[-1][0] > history[0][0]:
+            rate = (history[-1][1] - history[0][1]) / (history[-1][0] - history[0][0])
+        return box_state(self.trackers["box"], self._box_yaw, rate, now_s)
+
+    def box_pose(self) -> Pose | None:
+        """The box's last seen pose (for its full attitude), or None."""
+        return self.trackers["box"].pose
+
+    def cable_force(self, name: str) -> np.ndarray | None:
+        """Estimated force of the cable on a quad (N, world), None until thrust is known."""
+        return self.tensions[name].force_n
+
+    def last_seen(self) -> dict[str, float | None]:
+        """When each body was last seen (s), for the safety monitor."""
+        return {name: tracker.last_seen_s for name, tracker in self.trackers.items()}

@@ -1,0 +1,122 @@
+"""`catenary fly`: build the fleet and mocap a mission asks for, fly it, report.
+
+Progress (every state transition, and a status line every few seconds) goes to stdout while
+flying; at the end the summary table, and ``--metrics FILE.json`` if asked. Exit codes: 0 the
+mission succeeded, 1 it failed or safety aborted it, 2 bad input, 130 interrupted by the user
+(after the vehicles landed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import signal
+import sys
+from pathlib import Path
+
+from groundstation.metrics import format_summary
+from groundstation.mission import MissionError, load_mission
+from groundstation.state_machine import Transition
+from groundstation.station import FlightResult, Outcome, Station, TickReport
+
+EXIT_CODES = {
+    Outcome.COMPLETED: 0,
+    Outcome.FAILED: 1,
+    Outcome.ABORTED: 1,
+    Outcome.INTERRUPTED: 130,
+}
+STATUS_PERIOD_S = 5.0
+
+
+class ProgressPrinter:
+    """Prints transitions as they happen and a status line every few seconds of flight."""
+
+    def __init__(self, steps: int, quiet: bool) -> None:
+        self._steps = steps
+        self._quiet = quiet
+        self._next_status_s = STATUS_PERIOD_S
+
+    def transition(self, t: Transition) -> None:
+        if not self._quiet:
+            print(
+                f"[{t.time_s:7.2f} s] step {t.step + 1}/{self._steps} {t.action:<8} "
+                f"{t.state.value:<16} {t.reason}",
+                flush=True,
+            )
+
+    def tick(self, report: TickReport) -> None:
+        now = report.frame.time_s
+        if self._quiet or now < self._next_status_s:
+            return
+        self._next_status_s += STATUS_PERIOD_S
+        box = report.frame.poses.get("box")
+        where = "" if box is None else " box ({:.2f}, {:.2f})".format(*box.position[:2])
+        print(
+            f"[{now:7.2f} s] step {report.step + 1}/{self._steps} {report.action:<8} "
+            f"{report.state:<16} tick {report.compute_ms:.2f} ms{where}",
+            flush=True,
+        )
+
+
+def fly(args: argparse.Namespace) -> int:
+    """Run `catenary fly` with parsed arguments; returns the exit code."""
+    try:
+        loaded = load_mission(args.mission)
+    except MissionError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    mission = loaded.mission
+    driver = args.fleet or mission.fleet.driver
+    if driver != "sim":
+        print(
+            f"error: --fleet {driver}: that driver is not available in this version "
+            "(only the simulated lab, --fleet sim)",
+            file=sys.stderr,
+        )
+        return 2
+    if args.log and not args.no_log:
+        print("note: flight logs are not recorded yet; --log ignored", file=sys.stderr)
+    if not args.headless:
+        print("note: the dashboard is not available yet; flying headless", file=sys.stderr)
+
+    from drivers.sim import SimBackend  # the only path to the simulator
+
+    backend = SimBackend(mission, seed=args.seed, speed=args.speed)
+    try:
+        station = Station(mission, backend.fleet, backend.mocap)
+        printer = ProgressPrinter(len(station.plan), args.quiet)
+        station.transition_subscribers.append(printer.transition)
+        station.tick_subscribers.append(printer.tick)
+        speed = "max" if args.speed is None else f"{args.speed:g}×"
+        print(f"flying {mission.name} in the simulated lab (speed {speed}, seed {args.seed})")
+        result = asyncio.run(_run(station))
+    finally:
+        backend.close()
+    return _report(result, args.metrics)
+
+
+async def _run(station: Station) -> FlightResult:
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, station.request_stop)
+    try:
+        return await station.run()
+    finally:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.remove_signal_handler(sig)
+
+
+def _report(result: FlightResult, metrics_file: str | None) -> int:
+    print(format_summary(result.metrics))
+    print(f"{result.outcome.value}: {result.reason}")
+    if metrics_file:
+        path = Path(metrics_file)
+        try:
+            path.write_text(
+                json.dumps(result.metrics.to_json_dict(), indent=2, allow_nan=False) + "\n"
+            )
+        except OSError as exc:
+            print(f"error: {metrics_file}: cannot write metrics ({exc.strerror})", file=sys.stderr)
+            return 2
+    return EXIT_CODES[result.outcome]

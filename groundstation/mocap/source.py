@@ -1,0 +1,26 @@
+"""The contract of a mocap source: frames, each of which triggers one station tick."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+from groundstation.types import MocapFrame
+
+
+class MocapSource(ABC):
+    """Frames of cf1, cf2 and the box, in order, on the station's clock."""
+
+    missed_frames: int = 0
+    """Frames that came while the station was still busy with an earlier one."""
+
+    @abstractmethod
+    async def next_frame(self) -> MocapFrame:
+        """Wait for the next frame."""
+
+    @abstractmethod
+    def now_s(self) -> float:
+        """The clock frames are stamped with (s): sim time in simulation, wall otherwise."""
+
+    @abstractmethod
+    async def close(self) -> None:
+        """Stop; idempotent."""

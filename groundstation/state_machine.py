@@ -1,0 +1,471 @@
+"""The plan, step by step: take-off, free-catenary moves, drag and roll, hold, land.
+
+Each plan step runs in a :class:`StepRunner` that turns the estimates of one tick into a
+:class:`Command` (setpoints to stream, or a high-level take-off / land). Drag and roll steps
+run the paper's interaction states (§III):
+
+- FREE: fly the free catenary to the approach pose behind the box — cable across the box's
+  heading, its lowest point just above the contact height, on the side opposite the motion;
+- INITIAL_CONTACT: close in until the legs are straight at the contact angles, the cable
+  pressed on the rear face (checked from geometry and the estimated cable tension);
+- ACTION: track the drag path with the box controller, or tip the box over its front edge.
+
+A box that stops following (the cable slipped off) sends the step back to FREE for a bounded
+number of retries. Every transition carries a reason for people.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import Enum
+from typing import Literal
+
+import numpy as np
+
+from groundstation.box import BoxGeometry, BoxReference, pivot_point, tipping_reference
+from groundstation.control.box_control import BoxController, placement_setpoints, placements
+from groundstation.control.free_flight import (
+    FormationMove,
+    FormationPose,
+    formation_of,
+    formation_setpoints,
+)
+from groundstation.estimation import Estimator
+from groundstation.formation import sag_profile
+from groundstation.mission.plan import PlannedStep
+from groundstation.mission.schema import Mission, MoveStep, TakeoffStep
+from groundstation.trajectories import TipProfile, time_scaling
+from groundstation.types import VEHICLES, Setpoint, vector
+
+APPROACH_SPEED_M_S = 0.3
+CONTACT_DURATION_S = 3.0
+SETTLE_S = 0.4
+SLIP_DISTANCE_M = 0.3
+ENGAGED_TENSION_N = 0.03
+BALANCE_RAD = math.pi / 4
+TIP_GAIN = 1.0
+ROLL_REST_TILT_RAD = 0.15
+
+
+class State(Enum):
+    """What a step is doing: the interaction states for box steps, a phase otherwise."""
+
+    TAKING_OFF = "taking_off"
+    FLYING = "flying"
+    LANDING = "landing"
+    FREE = "free"
+    INITIAL_CONTACT = "initial_contact"
+    ACTION = "action"
+    DONE = "done"
+
+
+@dataclass(frozen=True, slots=True)
+class HighLevel:
+    """A command to the vehicles' own commanders."""
+
+    kind: Literal["takeoff", "land"]
+    height_m: float
+    duration_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class Command:
+    """What the station sends this tick (nothing, setpoints, or a high-level command)."""
+
+    setpoints: dict[str, Setpoint] | None = None
+    high_level: HighLevel | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Transition:
+    """A change of state, with why."""
+
+    time_s: float
+    step: int
+    action: str
+    state: State
+    reason: str
+
+
+@dataclass(frozen=True, slots=True)
+class Flight:
+    """What every runner needs of the mission: geometry, masses, controller settings."""
+
+    mission: Mission
+    box: BoxGeometry
+    masses_kg: tuple[float, float]
+
+    @property
+    def cable_length_m(self) -> float:
+        return self.mission.cable.length_m
+
+
+class StepRunner:
+    """Runs one plan step; subclasses implement ``_begin`` and ``_tick``."""
+
+    def __init__(self, step: PlannedStep, flight: Flight) -> None:
+        self.step = step
+        self.flight = flight
+        self.state = State.FLYING
+        self.finished = False
+        self.success = False
+        self.reason = ""
+        self.transitions: list[Transition] = []
+        self.started_s = 0.0
+
+    def _enter(self, now_s: float, state: State, reason: str) -> None:
+        self.state = state
+        self.transitions.append(Transition(now_s, self.step.index, self.step.action, state, reason))
+
+    def _finish(self, now_s: float, success: bool, reason: str) -> None:
+        self.finished, self.success, self.reason = True, success, reason
+        self._enter(now_s, State.DONE, reason)
+
+    def begin(self, now_s: float, estimator: Estimator) -> Command:
+        """Start the step."""
+        self.started_s = now_s
+        return self._begin(now_s, estimator)
+
+    def tick(self, now_s: float, estimator: Estimator) -> Command:
+        """One tick of the step."""
+        return self._tick(now_s, estimator)
+
+    def desired_box(self) -> tuple[np.ndarray, float] | None:
+        """The box reference being tracked now (position, yaw), or None."""
+        return None
+
+    def _begin(self, now_s: float, estimator: Estimator) -> Command:
+        raise NotImplementedError
+
+    def _tick(self, now_s: float, estimator: Estimator) -> Command:
+        raise NotImplementedError
+
+
+def _positions(estimator: Estimator, now_s: float) -> list[np.ndarray]:
+    states = [estimator.vehicle(name, now_s) for name in VEHICLES]
+    return [np.array(s.position) if s else np.zeros(3) for s in states]
+
+
+class TakeoffRunner(StepRunner):
+    """High-level take-off of both quads; done when both hover at the height."""
+
+    def _begin(self, now_s: float, estimator: Estimator) -> Command:
+        spec = self.step.spec
+        assert isinstance(spec, TakeoffStep)
+        self._enter(now_s, State.TAKING_OFF, f"climbing to {spec.height_m:g} m")
+        return Command(high_level=HighLevel("takeoff", spec.height_m, spec.duration_s))
+
+    def _tick(self, now_s: float, estimator: Estimator) -> Command:
+        spec = self.step.spec
+        assert isinstance(spec, TakeoffStep)
+        if now_s - self.started_s >= spec.duration_s + SETTLE_S:
+            heights = [p[2] for p in _positions(estimator, now_s)]
+            ok = all(abs(h - spec.height_m) < 0.1 for h in heights)
+            words = ", ".join(f"{h:.2f}" for h in heights)
+            self._finish(now_s, ok, f"hovering at {words} m" if ok else f"stuck at {words} m")
+        return Command()
+
+
+class LandRunner(StepRunner):
+    """High-level landing of both quads; their commanders stop the motors."""
+
+    def _begin(self, now_s: float, estimator: Estimator) -> Command:
+        self._enter(now_s, State.LANDING, "descending")
+        return Command(high_level=HighLevel("land", 0.0, self.step.duration_s))
+
+    def _tick(self, now_s: float, estimator: Estimator) -> Command:
+        if now_s - self.started_s >= self.step.duration_s + 1.0:
+            heights = [p[2] for p in _positions(estimator, now_s)]
+            ok = all(h < 0.1 for h in heights)
+            self._finish(now_s, ok, "landed" if ok else "still in the air")
+        return Command()
+
+
+class FormationRunner(StepRunner):
+    """Free-catenary move (or hold: a move to where it is) with cable feed-forward."""
+
+    def _begin(self, now_s: float, estimator: Estimator) -> Command:
+        cf1, cf2 = _positions(estimator, now_s)
+        length = self.flight.cable_length_m
+        span = min(float(np.hypot(*(cf2 - cf1)[:2])), 0.98 * length)
+        start = formation_of(cf1, cf2, sag_profile(max(span, 0.05), length).sag_m)
+        spec = self.step.spec
+        if isinstance(spec, MoveStep):
+            goal = formation_of_goal(spec)
+            reason = f"moving the cable to its lowest point {tuple(spec.lowest_point_m)}"
+        else:
+            goal, reason = start, "holding"
+        self._move = FormationMove(start, goal, self.step.duration_s)
+        self._enter(now_s, State.FLYING, reason)
+        return self._tick(now_s, estimator)
+
+    def _tick(self, now_s: float, estimator: Estimator) -> Command:
+        elapsed = now_s - self.started_s
+        if elapsed >= self.step.duration_s + SETTLE_S:
+            self._finish(now_s, True, "formation reached")
+        cable = self.flight.mission.cable
+        return Command(
+            formation_setpoints(
+                self._move.reference(elapsed),
+                cable.length_m,
+                cable.linear_density_kg_m,
+                self.flight.masses_kg,
+                self.flight.mission.safety.max_span_ratio,
+            )
+        )
+
+
+def formation_of_goal(spec: MoveStep) -> FormationPose:
+    """The formation pose a move step asks for."""
+    return FormationPose(vector(spec.lowest_point_m), spec.yaw_rad, spec.span_m)
+
+
+@dataclass(frozen=True, slots=True)
+class _Segment:
+    """A rest-to-rest min-jerk move of both quads from one pair of places to another."""
+
+    start: tuple[np.ndarray, np.ndarray]
+    goal: tuple[np.ndarray, np.ndarray]
+    start_s: float
+    duration_s: float
+
+    def setpoints(self, now_s: float) -> dict[str, Setpoint]:
+        tau = min(max((now_s - self.start_s) / self.duration_s, 0.0), 1.0)
+        s, ds, dds = time_scaling(tau, "min_jerk")
+        result = {}
+        for name, a, b in zip(VEHICLES, self.start, self.goal, strict=True):
+            delta = b - a
+            result[name] = Setpoint(
+                vector(a + s * delta),
+                vector(delta * ds / self.duration_s),
+                vector(delta * dds / self.duration_s**2),
+            )
+        return result
+
+    def done(self, now_s: float) -> bool:
+        return now_s - self.start_s >= self.duration_s + SETTLE_S
+
+
+class BoxRunner(StepRunner):
+    """Drag or roll: FREE → INITIAL_CONTACT → ACTION, with retries."""
+
+    def __init__(self, step: PlannedStep, flight: Flight) -> None:
+        super().__init__(step, flight)
+        assert step.contact is not None
+        self.contact = step.contact
+        self._retries_left = getattr(step.spec, "max_retries", 2)
+        self._path_time_s = 0.0
+        self._last_tick_s = 0.0
+        self._faces_done = 0
+        self._desired: tuple[np.ndarray, float] | None = None
+        self._face_pivot: np.ndarray | None = None
+        self.tip_rad = 0.0
+        gains = flight.mission.controller
+        self._controller = BoxController(gains, 3.0, flight.mission.box.mass_kg)
+        self._feedforward = 1.0 if gains.tension_feedforward else 0.0
+
+    # --- geometry ------------------------------------------------------------------------
+
+    def _heading(self) -> float:
+        if self.step.roll is not None:
+            return self.step.roll.heading_rad
+        assert self.step.box_path is not None
+        return self.step.box_path.sample(self._path_time_s).yaw_rad
+
+    def _resting_reference(self, estimator: Estimator, now_s: float) -> BoxReference:
+        box = estimator.box(now_s)
+        centre = np.array(box.position) if box else np.zeros(3)
+        centre[2] = self.flight.box.height_m / 2.0
+        return BoxReference(centre, yaw_rad=self._heading())
+
+    def _approach(self, action: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """Behind the box along its heading, high enough for the cable to clear the floor."""
+        heading = self._heading()
+        c = self.contact
+        back = c.leg_length_m * math.cos(c.gamma_rad) * math.cos(c.alpha_rad)
+        back += self.flight.box.length_m / 2.0 + 0.2
+        behind = back * np.array([math.cos(heading), math.sin(heading), 0.0])
+        span = float(np.hypot(*(action[1] - action[0])[:2]))
+        sag = sag_profile(
+            min(span, 0.95 * self.flight.cable_length_m), self.flight.cable_length_m
+        ).sag_m
+        height = c.height_m + 0.03 + sag
+        return tuple(np.array([p[0], p[1], height]) - behind for p in action)  # type: ignore[return-value]
+
+    # --- states --------------------------------------------------------------------------
+
+    def _begin(self, now_s: float, estimator: Estimator) -> Command:
+        self._last_tick_s = now_s
+        self._free(now_s, estimator, f"approaching the box for {self.step.action}")
+        return self._tick(now_s, estimator)
+
+    def _free(self, now_s: float, estimator: Estimator, reason: str) -> None:
+        self._action = placements(
+            self.flight.box, self.contact, self._resting_reference(estimator, now_s)
+        )
+        goal = self._approach((self._action[0].position, self._action[1].position))
+        here = tuple(_positions(estimator, now_s))
+        distance = max(float(np.linalg.norm(g - h)) for g, h in zip(goal, here, strict=True))
+        self._segment = _Segment(here, goal, now_s, max(2.5, distance / APPROACH_SPEED_M_S))
+        self._enter(now_s, State.FREE, reason)
+
+    def _contact(self, now_s: float) -> None:
+        goal = (self._action[0].position, self._action[1].position)
+        self._segment = _Segment(self._segment.goal, goal, now_s, CONTACT_DURATION_S)
+        self._enter(now_s, State.INITIAL_CONTACT, "closing in on the rear face")
+
+    def _engaged(self, estimator: Estimator) -> tuple[bool, str]:
+        tensions = []
+        for name in VEHICLES:
+            force = estimator.cable_force(name)
+            tensions.append(math.nan if force is None else float(np.linalg.norm(force)))
+        words = "/".join(f"{t:.2f}" for t in tensions)
+        if all(math.isnan(t) for t in tensions):
+            return True, "in place (no tension estimate)"
+        ok = all(t > ENGAGED_TENSION_N for t in tensions if not math.isnan(t))
+        return ok, f"cable tension {words} N"
+
+    def _retry_or_fail(self, now_s: float, estimator: Estimator, why: str) -> None:
+        if self._retries_left <= 0:
+            self._finish(now_s, False, f"{why}; no retries left")
+            return
+        self._retries_left -= 1
+        self._free(now_s, estimator, f"{why}; retrying ({self._retries_left} left)")
+
+    def _tick(self, now_s: float, estimator: Estimator) -> Command:
+        dt = max(now_s - self._last_tick_s, 1e-3)
+        self._last_tick_s = now_s
+        if self.state is State.FREE:
+            if self._segment.done(now_s):
+                self._contact(now_s)
+            return Command(self._segment.setpoints(now_s))
+        if self.state is State.INITIAL_CONTACT:
+            if self._segment.done(now_s):
+                engaged, words = self._engaged(estimator)
+                if engaged:
+                    self._controller.reset()
+                    self._action_start_s = now_s
+                    self._enter(now_s, State.ACTION, f"cable pressed on the box: {words}")
+                else:
+                    self._retry_or_fail(now_s, estimator, f"cable not engaged ({words})")
+            return Command(self._segment.setpoints(now_s))
+        if self.state is State.ACTION:
+            if self.step.roll is not None:
+                return self._roll(now_s, dt, estimator)
+            return self._drag(now_s, dt, estimator)
+        return Command()
+
+    def _drag(self, now_s: float, dt: float, estimator: Estimator) -> Command:
+        path = self.step.box_path
+        assert path is not None
+        self._path_time_s += dt
+        sample = path.sample(self._path_time_s)
+        desired = BoxReference(
+            sample.position,
+            sample.velocity,
+            sample.acceleration,
+            sample.yaw_rad,
+            sample.yaw_rate_rad_s,
+            sample.yaw_acceleration_rad_s2,
+        )
+        self._desired = (np.array(sample.position), sample.yaw_rad)
+        box = estimator.box(now_s)
+        if box is None:
+            return Command()
+        error = float(np.linalg.norm((desired.position - box.position)[:2]))
+        if error > SLIP_DISTANCE_M:
+            self._desired = None
+            self._retry_or_fail(now_s, estimator, f"the box stopped following ({error:.2f} m)")
+            return Command()
+        if self._path_time_s >= path.duration_s + 1.0:
+            ok = error < 0.1
+            self._finish(now_s, ok, f"path done, box {error:.3f} m from its goal")
+        virtual = self._controller.correct(dt, desired, box)
+        return self._place(virtual, estimator)
+
+    def _place(self, reference: BoxReference, estimator: Estimator) -> Command:
+        places = placements(self.flight.box, self.contact, reference)
+        forces = (estimator.cable_force("cf1"), estimator.cable_force("cf2"))
+        return Command(
+            placement_setpoints(places, forces, self.flight.masses_kg, self._feedforward)
+        )
+
+    def _roll(self, now_s: float, dt: float, estimator: Estimator) -> Command:
+        roll = self.step.roll
+        assert roll is not None
+        box = estimator.box(now_s)
+        if box is None:
+            return Command()
+        pose = estimator.box_pose()
+        assert pose is not None
+        if self._face_pivot is None:
+            start = self._resting_reference(estimator, now_s)
+            self._face_pivot = pivot_point(self.flight.box, start.position, roll.heading_rad)
+            self._face_start_s = now_s
+            self._face_start_position = np.array(box.position)
+            self._face_start_rotation = pose.rotation()
+            self._past_balance = False
+        t = now_s - self._face_start_s
+        profile = TipProfile(math.pi / 2, roll.duration_per_face_s)
+        wanted = profile.sample(t)
+        tipped = tip_since(self._face_start_rotation, pose.rotation(), roll.heading_rad)
+        self.tip_rad = tipped
+        if tipped > BALANCE_RAD + 0.1:
+            self._past_balance = True
+        travelled = float(np.linalg.norm((box.position - self._face_start_position)[:2]))
+        face_travel = (self.flight.box.length_m + self.flight.box.height_m) / 2.0
+        if self._past_balance and box.tilt_rad < ROLL_REST_TILT_RAD and tipped > 1.2:
+            self._face_pivot = None
+            self._faces_done += 1
+            if travelled < 0.5 * face_travel:
+                self._retry_or_fail(now_s, estimator, "the box fell back onto its face")
+            elif self._faces_done >= roll.faces:
+                self._finish(now_s, True, f"rolled {self._faces_done} face(s); box at rest")
+            else:
+                self._free(now_s, estimator, f"face {self._faces_done} done; next face")
+            return Command()
+        if not self._past_balance and t > roll.duration_per_face_s + 3.0:
+            self._face_pivot = None
+            self._retry_or_fail(
+                now_s, estimator, f"the box did not tip over (only {tipped:.2f} rad)"
+            )
+            return Command()
+        # Drive the contact along the tip the profile wants, corrected by the tip error; past
+        # the balance point the box falls by itself: stop turning the contact.
+        tip = min(
+            max(wanted.angle_rad + TIP_GAIN * (wanted.angle_rad - box.tilt_rad), 0.0),
+            BALANCE_RAD + 0.15,
+        )
+        if self._past_balance:
+            tip = BALANCE_RAD + 0.15
+        reference = tipping_reference(
+            self.flight.box, self._face_pivot, roll.heading_rad, tip, 0.0, 0.0
+        )
+        self._desired = (np.array(reference.position), roll.heading_rad)
+        return self._place(reference, estimator)
+
+    def desired_box(self) -> tuple[np.ndarray, float] | None:
+        return self._desired if self.state is State.ACTION else None
+
+
+def make_runner(step: PlannedStep, flight: Flight) -> StepRunner:
+    """The runner for a plan step."""
+    if step.action == "takeoff":
+        return TakeoffRunner(step, flight)
+    if step.action == "land":
+        return LandRunner(step, flight)
+    if step.action in ("move", "hold"):
+        return FormationRunner(step, flight)
+    return BoxRunner(step, flight)
+
+
+def tip_since(start: np.ndarray, now: np.ndarray, heading_rad: float) -> float:
+    """How far a box has tipped forward along ``heading_rad`` since it had attitude ``start``.
+
+    The rotation from then to now takes the box's old up axis to R e3; its angle from world z
+    in the vertical plane along the heading, positive forward (rad).
+    """
+    up = now @ start.T @ np.array([0.0, 0.0, 1.0])
+    forward = up[0] * math.cos(heading_rad) + up[1] * math.sin(heading_rad)
+    return math.atan2(forward, up[2])
