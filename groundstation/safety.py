@@ -121,34 +121,72 @@ def clamp_setpoints(
         ValueError: if a setpoint holds a non-finite number.
     """
     reasons: list[str] = []
-    safe = {name: _fence(name, setpoint, limits, reasons) for name, setpoint in setpoints.items()}
+    lower, upper = limits.lower_m, limits.fence_max_m
+    states: dict[str, _State] = {}
+    changed: set[str] = set()
+    for name, setpoint in setpoints.items():
+        state = _State(
+            setpoint.position.tolist(), setpoint.velocity.tolist(), setpoint.acceleration.tolist()
+        )
+        if not all(map(math.isfinite, (*state.position, *state.velocity, *state.acceleration))):
+            raise ValueError(f"{name} setpoint is not finite: {setpoint}")
+        states[name] = state
+        if _fence(name, state, lower, upper, limits, reasons):
+            changed.add(name)
     first, second = VEHICLES
-    if first in safe and second in safe:
-        pair = _limit_span(safe[first], safe[second], limits, reasons)
-        if pair is not None:
+    if first in states and second in states:
+        pair = states[first], states[second]
+        if _limit_span(*pair, lower, upper, limits, reasons):
+            changed |= {first, second}
             # Moving toward each other can turn a quad's motion past a bound it sits on outward.
-            safe[first] = _fence(first, pair[0], limits, reasons)
-            safe[second] = _fence(second, pair[1], limits, reasons)
-    return safe, tuple(reasons)
+            for name, state in zip(VEHICLES, pair, strict=True):
+                _fence(name, state, lower, upper, limits, reasons)
+    return {
+        name: _rebuilt(setpoint, states[name]) if name in changed else setpoint
+        for name, setpoint in setpoints.items()
+    }, tuple(reasons)
 
 
-def _fence(name: str, setpoint: Setpoint, limits: SafetyLimits, reasons: list[str]) -> Setpoint:
-    """One setpoint clamped into the fence, with outward motion at a bound zeroed."""
-    position = setpoint.position.tolist()
-    velocity = setpoint.velocity.tolist()
-    acceleration = setpoint.acceleration.tolist()
-    if not all(map(math.isfinite, (*position, *velocity, *acceleration))):
-        raise ValueError(f"{name} setpoint is not finite: {setpoint}")
+@dataclass(frozen=True, slots=True)
+class _State:
+    """A setpoint's vectors as lists of floats, edited in place while clamping."""
+
+    position: list[float]
+    velocity: list[float]
+    acceleration: list[float]
+
+
+def _rebuilt(setpoint: Setpoint, state: _State) -> Setpoint:
+    """The setpoint with its vectors replaced by the state's."""
+    return Setpoint(
+        position=vector(state.position),
+        velocity=vector(state.velocity),
+        acceleration=vector(state.acceleration),
+        yaw_rad=setpoint.yaw_rad,
+        yaw_rate_rad_s=setpoint.yaw_rate_rad_s,
+    )
+
+
+def _fence(
+    name: str,
+    state: _State,
+    lower: tuple[float, float, float],
+    upper: tuple[float, float, float],
+    limits: SafetyLimits,
+    reasons: list[str],
+) -> bool:
+    """Clamp one state into the fence and zero outward motion at a bound; whether it changed."""
+    position = state.position
     changed = False
-    for axis, (lo, hi) in enumerate(zip(limits.lower_m, limits.fence_max_m, strict=True)):
-        value = position[axis]
+    for axis in range(3):
+        lo, hi, value = lower[axis], upper[axis], position[axis]
         if lo < value < hi:
             continue
-        upper = value >= hi
-        bound, outward = (hi, 1.0) if upper else (lo, -1.0)
+        at_upper = value >= hi
+        bound, outward = (hi, 1.0) if at_upper else (lo, -1.0)
         moved = value != bound
         stopped = False
-        for motion in (velocity, acceleration):
+        for motion in (state.velocity, state.acceleration):
             if motion[axis] * outward > 0.0:
                 motion[axis] = 0.0
                 stopped = True
@@ -156,27 +194,19 @@ def _fence(name: str, setpoint: Setpoint, limits: SafetyLimits, reasons: list[st
             continue
         changed = True
         position[axis] = bound
-        verb, label = _bound_words(axis, upper, limits)
+        verb, label = _bound_words(axis, at_upper, limits)
         if moved:
             reasons.append(f"{name} {_AXES[axis]} {verb} to {label} {bound:.2f} m")
         else:
             reasons.append(f"{name} {_AXES[axis]} motion beyond {label} {bound:.2f} m zeroed")
-    if not changed:
-        return setpoint
-    return Setpoint(
-        position=vector(position),
-        velocity=vector(velocity),
-        acceleration=vector(acceleration),
-        yaw_rad=setpoint.yaw_rad,
-        yaw_rate_rad_s=setpoint.yaw_rate_rad_s,
-    )
+    return changed
 
 
-def _bound_words(axis: int, upper: bool, limits: SafetyLimits) -> tuple[str, str]:
+def _bound_words(axis: int, at_upper: bool, limits: SafetyLimits) -> tuple[str, str]:
     """How to say a position was moved onto a bound: (verb, name of the bound)."""
     if axis != 2:
-        return "clamped", "fence max" if upper else "fence min"
-    if upper:
+        return "clamped", "fence max" if at_upper else "fence min"
+    if at_upper:
         return "lowered", "fence ceiling"
     if limits.min_altitude_m >= limits.fence_min_m[2]:
         return "raised", "min altitude"
@@ -184,42 +214,39 @@ def _bound_words(axis: int, upper: bool, limits: SafetyLimits) -> tuple[str, str
 
 
 def _limit_span(
-    first: Setpoint, second: Setpoint, limits: SafetyLimits, reasons: list[str]
-) -> tuple[Setpoint, Setpoint] | None:
-    """Both quads pulled symmetrically to the span limit, or None when they are within it."""
-    p1 = first.position.tolist()
-    p2 = second.position.tolist()
+    one: _State,
+    other: _State,
+    lower: tuple[float, float, float],
+    upper: tuple[float, float, float],
+    limits: SafetyLimits,
+    reasons: list[str],
+) -> bool:
+    """Pull both quads symmetrically to the span limit if beyond it; whether they moved."""
+    p1, p2 = one.position, other.position
     distance = math.dist(p1, p2)
     span = clamp_span(distance, limits.cable_length_m, limits.max_span_ratio)
     if distance - span <= _SPAN_TOLERANCE_M:
-        return None
+        return False
     shrink = span / distance
     step = (1.0 - shrink) / 2.0
     unit = [(b - a) / distance for a, b in zip(p1, p2, strict=True)]
-    # Both ends stay in the (convex) fence; the clip only undoes rounding at a bound.
-    new1, new2 = [], []
-    for a, b, lo, hi in zip(p1, p2, limits.lower_m, limits.fence_max_m, strict=True):
-        new1.append(min(max(a + step * (b - a), lo), hi))
-        new2.append(min(max(b - step * (b - a), lo), hi))
-    v1, v2 = _squeeze(first.velocity.tolist(), second.velocity.tolist(), unit, shrink)
-    a1, a2 = _squeeze(first.acceleration.tolist(), second.acceleration.tolist(), unit, shrink)
+    for axis in range(3):
+        a, b = p1[axis], p2[axis]
+        # Both ends stay in the (convex) fence; the clip only undoes rounding at a bound.
+        p1[axis] = min(max(a + step * (b - a), lower[axis]), upper[axis])
+        p2[axis] = min(max(b - step * (b - a), lower[axis]), upper[axis])
+    _squeeze(one.velocity, other.velocity, unit, shrink)
+    _squeeze(one.acceleration, other.acceleration, unit, shrink)
     reasons.append(f"span clamped to {span:.2f} m (was {distance:.2f} m)")
-    return (
-        Setpoint(vector(new1), vector(v1), vector(a1), first.yaw_rad, first.yaw_rate_rad_s),
-        Setpoint(vector(new2), vector(v2), vector(a2), second.yaw_rad, second.yaw_rate_rad_s),
-    )
+    return True
 
 
-def _squeeze(
-    one: list[float], other: list[float], unit: list[float], shrink: float
-) -> tuple[list[float], list[float]]:
-    """Two vectors with their difference's component along ``unit`` scaled by ``shrink``."""
-    along = sum((b - a) * u for a, b, u in zip(one, other, unit, strict=True))
-    half = (1.0 - shrink) * along / 2.0
-    return (
-        [a + half * u for a, u in zip(one, unit, strict=True)],
-        [b - half * u for b, u in zip(other, unit, strict=True)],
-    )
+def _squeeze(one: list[float], other: list[float], unit: list[float], shrink: float) -> None:
+    """Scale the component of ``other - one`` along ``unit`` by ``shrink``, keeping the mean."""
+    half = (1.0 - shrink) * sum((b - a) * u for a, b, u in zip(one, other, unit, strict=True)) / 2
+    for axis in range(3):
+        one[axis] += half * unit[axis]
+        other[axis] -= half * unit[axis]
 
 
 def hold_setpoints(last: Mapping[str, Setpoint]) -> dict[str, Setpoint]:

@@ -60,6 +60,7 @@ class TickReport:
     setpoints: dict[str, Setpoint]
     statuses: dict[str, VehicleStatus]
     compute_ms: float
+    desired_box: tuple[np.ndarray, float] | None
 
 
 @dataclass(frozen=True, slots=True)
@@ -168,6 +169,7 @@ class Station:
                 sent,
                 statuses,
                 compute_ms,
+                runner.desired_box(),
             )
             for subscriber in self.tick_subscribers:
                 subscriber(report)
