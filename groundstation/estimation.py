@@ -174,9 +174,11 @@ class Estimator:
         self.tensions = {name: TensionEstimator(mass) for name, mass in masses_kg.items()}
         self._box_yaw = BoxYaw(initial_box_yaw_rad)
         self._yaw_history: deque[tuple[float, float]] = deque(maxlen=7)
+        self._box_cache: tuple[float, BoxState | None] | None = None
 
     def update(self, time_s: float, poses: dict[str, Pose], thrusts_n: dict[str, float]) -> None:
         """Fold in one frame captured at ``time_s`` and the quads' current thrusts."""
+        self._box_cache = None
         for name, pose in poses.items():
             tracker = self.trackers.get(name)
             if tracker is not None:
@@ -192,7 +194,14 @@ class Estimator:
         return vehicle_state(self.trackers[name], now_s)
 
     def box(self, now_s: float) -> BoxState | None:
-        """The box's state, or None before it was seen."""
+        """The box's state, or None before it was seen (computed once per tick)."""
+        if self._box_cache is not None and self._box_cache[0] == now_s:
+            return self._box_cache[1]
+        state = self._box_state(now_s)
+        self._box_cache = (now_s, state)
+        return state
+
+    def _box_state(self, now_s: float) -> BoxState | None:
         history = self._yaw_history
         rate = 0.0
         if len(history) >= 2 and history[-1][0] > history[0][0]:

@@ -24,7 +24,7 @@ from typing import Literal
 import numpy as np
 
 from groundstation.box import BoxGeometry, BoxReference, pivot_point, tipping_reference
-from groundstation.control.box_control import BoxController, placement_setpoints, placements
+from groundstation.control.box_control import BoxController, Placer, placement_setpoints
 from groundstation.control.free_flight import (
     FormationMove,
     FormationPose,
@@ -254,6 +254,7 @@ class BoxRunner(StepRunner):
         super().__init__(step, flight)
         assert step.contact is not None
         self.contact = step.contact
+        self._placer = Placer(flight.box, step.contact)
         self._retries_left = getattr(step.spec, "max_retries", 2)
         self._path_time_s = 0.0
         self._last_tick_s = 0.0
@@ -301,9 +302,7 @@ class BoxRunner(StepRunner):
         return self._tick(now_s, estimator)
 
     def _free(self, now_s: float, estimator: Estimator, reason: str) -> None:
-        self._action = placements(
-            self.flight.box, self.contact, self._resting_reference(estimator, now_s)
-        )
+        self._action = self._placer.places(self._resting_reference(estimator, now_s))
         goal = self._approach((self._action[0].position, self._action[1].position))
         here = tuple(_positions(estimator, now_s))
         distance = max(float(np.linalg.norm(g - h)) for g, h in zip(goal, here, strict=True))
@@ -385,7 +384,7 @@ class BoxRunner(StepRunner):
         return self._place(virtual, estimator)
 
     def _place(self, reference: BoxReference, estimator: Estimator) -> Command:
-        places = placements(self.flight.box, self.contact, reference)
+        places = self._placer.places(reference)
         forces = (estimator.cable_force("cf1"), estimator.cable_force("cf2"))
         return Command(
             placement_setpoints(places, forces, self.flight.masses_kg, self._feedforward)

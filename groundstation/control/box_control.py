@@ -42,28 +42,36 @@ class Placement:
     acceleration: np.ndarray
 
 
-def placements(
-    box: BoxGeometry, contact: ContactGeometry, reference: BoxReference
-) -> tuple[Placement, Placement]:
-    """cf1's and cf2's places for a box reference (eq. 9–11 with world-fixed leg angles).
+_HAT_E3 = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+
+
+class Placer:
+    """cf1's and cf2's places around a box (eq. 9–11 with world-fixed leg angles).
 
     r_i = r_b + Rz(ψ) Ry(φ) p_i + ℓ Rz(ψ) d_i: the contact point p_i turns with the box, the
-    leg direction d_i (elevation γ, opening α) only with its heading.
+    leg direction d_i (elevation γ, opening α) only with its heading. The contact points and
+    legs are fixed for a step, so they are computed once here; :meth:`places` runs per tick.
     """
-    heading_only = BoxReference(
-        position=np.zeros(3),
-        yaw_rad=reference.yaw_rad,
-        yaw_rate_rad_s=reference.yaw_rate_rad_s,
-        yaw_acceleration_rad_s2=reference.yaw_acceleration_rad_s2,
-    )
-    points = np.array(contact_points(box, contact.height_m))
-    legs = contact.leg_length_m * np.array(leg_directions(contact))
-    p, v, a = quad_targets(reference, points)
-    lp, lv, la = quad_targets(heading_only, legs)
-    place = [
-        Placement(vector(p[i] + lp[i]), vector(v[i] + lv[i]), vector(a[i] + la[i])) for i in (0, 1)
-    ]
-    return place[0], place[1]
+
+    def __init__(self, box: BoxGeometry, contact: ContactGeometry) -> None:
+        self._points = np.array(contact_points(box, contact.height_m))
+        self._legs = contact.leg_length_m * np.array(leg_directions(contact))
+
+    def places(self, reference: BoxReference) -> tuple[Placement, Placement]:
+        """The two places for a box reference."""
+        p, v, a = quad_targets(reference, self._points)
+        c, s = math.cos(reference.yaw_rad), math.sin(reference.yaw_rad)
+        rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        rate, acceleration = reference.yaw_rate_rad_s, reference.yaw_acceleration_rad_s2
+        turn = rz @ _HAT_E3  # dRz/dψ
+        legs = self._legs
+        lp = legs @ rz.T
+        lv = rate * legs @ turn.T
+        la = legs @ (acceleration * turn + rate * rate * turn @ _HAT_E3).T
+        return (
+            Placement(p[0] + lp[0], v[0] + lv[0], a[0] + la[0]),
+            Placement(p[1] + lp[1], v[1] + lv[1], a[1] + la[1]),
+        )
 
 
 class BoxController:

@@ -1,0 +1,85 @@
+"""`catenary fly` end to end through the real command line: exit codes, metrics, Ctrl-C."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.slow
+
+ROOT = Path(__file__).resolve().parents[2]
+CATENARY = [sys.executable, "-m", "groundstation.cli"]
+
+KEYS = {
+    "success",
+    "duration_s",
+    "phases",
+    "box_position_error_rms_m",
+    "box_position_error_mean_m",
+    "box_yaw_error_rms_rad",
+    "box_tilt_max_rad",
+    "ticks",
+    "missed_ticks",
+    "tick_compute_p50_ms",
+    "tick_compute_p99_ms",
+    "real_time_factor",
+}
+
+
+def fly(*args: str, timeout: float = 120) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [*CATENARY, "fly", *args], cwd=ROOT, capture_output=True, text=True, timeout=timeout
+    )
+
+
+def test_fly_roll_writes_metrics_and_exits_0(tmp_path: Path) -> None:
+    metrics = tmp_path / "metrics.json"
+    result = fly("missions/roll.yaml", "--speed", "max", "--headless", "--metrics", str(metrics))
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "step 2/3 roll" in result.stdout and "mission succeeded" in result.stdout
+    data = json.loads(metrics.read_text())
+    assert set(data) >= KEYS
+    assert data["success"] is True
+    assert [p["action"] for p in data["phases"]] == ["takeoff", "roll", "land"]
+    assert data["ticks"] > 1000 and data["missed_ticks"] == 0
+    assert data["tick_compute_p99_ms"] < 8.3
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["missing.yaml"], "error: missing.yaml: no such file"),
+        (["missions/roll.yaml", "--fleet", "crazyflie"], "error: --fleet crazyflie"),
+        (["missions/roll.yaml", "--speed", "fast"], "'fast' is not realtime, max or a number"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(args: list[str], message: str) -> None:
+    result = fly(*args, "--headless")
+    assert result.returncode == 2
+    assert message in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_ctrl_c_lands_then_exits_130() -> None:
+    process = subprocess.Popen(
+        [*CATENARY, "fly", "missions/hover.yaml", "--headless"],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        time.sleep(6.0)  # real time: it is flying by now
+        process.send_signal(signal.SIGINT)
+        out, err = process.communicate(timeout=60)
+    finally:
+        process.kill()
+    assert process.returncode == 130, out + err
+    assert "aborting: interrupted by the user" in out
+    assert "interrupted" in out.splitlines()[-1]

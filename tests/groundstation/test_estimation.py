@@ -1,0 +1,85 @@
+"""Estimates from mocap: fitted motion, the box's yaw across rolls, the cable's pull."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from groundstation.estimation import BodyTracker, BoxYaw, Estimator, TensionEstimator
+from groundstation.state_machine import tip_since
+from groundstation.types import Pose, vector
+
+RATE = 120.0
+
+
+def pose(position, rotation: Rotation | None = None) -> Pose:
+    q = (rotation or Rotation.identity()).as_quat()
+    return Pose(vector(position), vector(q, 4))
+
+
+def test_tracker_recovers_velocity_and_acceleration_through_noise() -> None:
+    rng = np.random.default_rng(0)
+    tracker = BodyTracker()
+    for k in range(240):
+        t = k / RATE
+        truth = np.array([0.5 * t * t, math.sin(t), 1.0])
+        tracker.update(t, pose(truth + rng.normal(0, 0.001, 3)))
+    t = 239 / RATE
+    assert tracker.velocity == pytest.approx([t, math.cos(t), 0.0], abs=0.05)
+    assert tracker.acceleration == pytest.approx([1.0, -math.sin(t), 0.0], abs=0.25)
+
+
+def test_tracker_copes_with_dropped_frames() -> None:
+    tracker = BodyTracker()
+    for k in range(0, 120, 3):  # every third frame only
+        t = k / RATE
+        tracker.update(t, pose((0.2 * t, 0.0, 0.0)))
+    assert tracker.velocity == pytest.approx([0.2, 0, 0], abs=1e-6)
+    assert tracker.age_s(1.5) == pytest.approx(1.5 - 117 / RATE)
+
+
+def test_box_yaw_is_continuous_and_survives_a_roll() -> None:
+    yaw = BoxYaw(0.0)
+    angles = np.linspace(0.0, 3.5, 50)  # past π: stays continuous
+    for angle in angles:
+        estimate = yaw.update(pose((0, 0, 0), Rotation.from_euler("z", angle)))
+    assert estimate == pytest.approx(3.5)
+    rolled = Rotation.from_euler("z", 3.5) * Rotation.from_euler("y", math.pi / 2)
+    assert yaw.update(pose((0, 0, 0), rolled)) == pytest.approx(3.5)
+
+
+def test_tension_estimate_recovers_a_steady_cable_pull() -> None:
+    tracker = BodyTracker()
+    tension = TensionEstimator(mass_kg=0.13)
+    pull = np.array([0.1, -0.05, -0.2])
+    # Hovering still: the thrust vector balances weight and the cable's pull, tilting the quad.
+    thrust_vector = np.array([0.0, 0.0, 0.13 * 9.81]) - pull
+    tilt, _ = Rotation.align_vectors([thrust_vector], [[0.0, 0.0, 1.0]])
+    for k in range(60):
+        t = k / RATE
+        tracker.update(t, pose((0, 0, 1), tilt))
+        tension.update(t, tracker, float(np.linalg.norm(thrust_vector)))
+    assert tension.force_n == pytest.approx(pull, abs=1e-6)
+
+
+def test_estimator_reports_what_it_has_seen() -> None:
+    estimator = Estimator({"cf1": 0.13, "cf2": 0.13}, 0.0)
+    assert estimator.box(0.0) is None
+    estimator.update(0.0, {"box": pose((1, 2, 0.0775))}, {"cf1": math.nan, "cf2": math.nan})
+    assert estimator.box(0.1).position == pytest.approx([1, 2, 0.0775])
+    assert estimator.vehicle("cf1", 0.1) is None
+    assert estimator.cable_force("cf1") is None
+    assert estimator.last_seen()["box"] == 0.0
+
+
+@pytest.mark.parametrize("angle", [0.0, 0.5, math.pi / 2])
+def test_tip_since_measures_the_forward_tip(angle: float) -> None:
+    heading = 0.7
+    start = Rotation.from_euler("z", heading)
+    # Tipping forward along the heading is a rotation about the heading's left axis.
+    axis = np.array([-math.sin(heading), math.cos(heading), 0.0])
+    now = Rotation.from_rotvec(axis * angle) * start
+    assert tip_since(start.as_matrix(), now.as_matrix(), heading) == pytest.approx(angle)
