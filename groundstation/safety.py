@@ -19,9 +19,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import Enum
 
+import numpy as np
+
 from groundstation.formation import clamp_span
 from groundstation.mission.schema import Mission
-from groundstation.types import BOX, VEHICLES, LinkState, Setpoint, vector
+from groundstation.types import BOX, VEHICLES, LinkState, Setpoint
 
 _AXES = "xyz"
 _SPAN_TOLERANCE_M = 1e-9
@@ -125,46 +127,41 @@ def clamp_setpoints(
     states: dict[str, _State] = {}
     changed: set[str] = set()
     for name, setpoint in setpoints.items():
-        state = _State(
-            setpoint.position.tolist(), setpoint.velocity.tolist(), setpoint.acceleration.tolist()
+        state = (
+            setpoint.position.tolist(),
+            setpoint.velocity.tolist(),
+            setpoint.acceleration.tolist(),
         )
-        if not all(map(math.isfinite, (*state.position, *state.velocity, *state.acceleration))):
+        if not all(map(math.isfinite, (*state[0], *state[1], *state[2]))):
             raise ValueError(f"{name} setpoint is not finite: {setpoint}")
         states[name] = state
         if _fence(name, state, lower, upper, limits, reasons):
             changed.add(name)
     first, second = VEHICLES
-    if first in states and second in states:
-        pair = states[first], states[second]
-        if _limit_span(*pair, lower, upper, limits, reasons):
-            changed |= {first, second}
-            # Moving toward each other can turn a quad's motion past a bound it sits on outward.
-            for name, state in zip(VEHICLES, pair, strict=True):
-                _fence(name, state, lower, upper, limits, reasons)
+    if (
+        first in states
+        and second in states
+        and _limit_span(states[first], states[second], limits, reasons)
+    ):
+        changed |= {first, second}
+        # Moving toward each other can turn a quad's motion past a bound it sits on outward.
+        for name in VEHICLES:
+            _fence(name, states[name], lower, upper, limits, reasons)
     return {
         name: _rebuilt(setpoint, states[name]) if name in changed else setpoint
         for name, setpoint in setpoints.items()
     }, tuple(reasons)
 
 
-@dataclass(frozen=True, slots=True)
-class _State:
-    """A setpoint's vectors as lists of floats, edited in place while clamping."""
-
-    position: list[float]
-    velocity: list[float]
-    acceleration: list[float]
+_State = tuple[list[float], list[float], list[float]]
+"""A setpoint's position, velocity and acceleration as lists, edited in place while clamping."""
 
 
 def _rebuilt(setpoint: Setpoint, state: _State) -> Setpoint:
-    """The setpoint with its vectors replaced by the state's."""
-    return Setpoint(
-        position=vector(state.position),
-        velocity=vector(state.velocity),
-        acceleration=vector(state.acceleration),
-        yaw_rad=setpoint.yaw_rad,
-        yaw_rate_rad_s=setpoint.yaw_rate_rad_s,
-    )
+    """The setpoint with its vectors replaced by the state's (read-only rows of one array)."""
+    rows = np.array(state, dtype=float)
+    rows.setflags(write=False)
+    return Setpoint(rows[0], rows[1], rows[2], setpoint.yaw_rad, setpoint.yaw_rate_rad_s)
 
 
 def _fence(
@@ -176,7 +173,7 @@ def _fence(
     reasons: list[str],
 ) -> bool:
     """Clamp one state into the fence and zero outward motion at a bound; whether it changed."""
-    position = state.position
+    position, velocity, acceleration = state
     changed = False
     for axis in range(3):
         lo, hi, value = lower[axis], upper[axis], position[axis]
@@ -186,7 +183,7 @@ def _fence(
         bound, outward = (hi, 1.0) if at_upper else (lo, -1.0)
         moved = value != bound
         stopped = False
-        for motion in (state.velocity, state.acceleration):
+        for motion in (velocity, acceleration):
             if motion[axis] * outward > 0.0:
                 motion[axis] = 0.0
                 stopped = True
@@ -213,40 +210,44 @@ def _bound_words(axis: int, at_upper: bool, limits: SafetyLimits) -> tuple[str, 
     return "raised", "fence floor"
 
 
-def _limit_span(
-    one: _State,
-    other: _State,
-    lower: tuple[float, float, float],
-    upper: tuple[float, float, float],
-    limits: SafetyLimits,
-    reasons: list[str],
-) -> bool:
-    """Pull both quads symmetrically to the span limit if beyond it; whether they moved."""
-    p1, p2 = one.position, other.position
+def _limit_span(one: _State, other: _State, limits: SafetyLimits, reasons: list[str]) -> bool:
+    """Pull both quads symmetrically to the span limit if beyond it; whether they moved.
+
+    Each new coordinate lies between the two old ones (also in floating point), so two
+    positions inside the fence stay inside it.
+    """
+    p1, p2 = one[0], other[0]
     distance = math.dist(p1, p2)
     span = clamp_span(distance, limits.cable_length_m, limits.max_span_ratio)
     if distance - span <= _SPAN_TOLERANCE_M:
         return False
     shrink = span / distance
     step = (1.0 - shrink) / 2.0
-    unit = [(b - a) / distance for a, b in zip(p1, p2, strict=True)]
+    unit = [0.0, 0.0, 0.0]
     for axis in range(3):
-        a, b = p1[axis], p2[axis]
-        # Both ends stay in the (convex) fence; the clip only undoes rounding at a bound.
-        p1[axis] = min(max(a + step * (b - a), lower[axis]), upper[axis])
-        p2[axis] = min(max(b - step * (b - a), lower[axis]), upper[axis])
-    _squeeze(one.velocity, other.velocity, unit, shrink)
-    _squeeze(one.acceleration, other.acceleration, unit, shrink)
+        gap = p2[axis] - p1[axis]
+        unit[axis] = gap / distance
+        p1[axis] += step * gap
+        p2[axis] -= step * gap
+    _squeeze(one[1], other[1], unit, step)
+    _squeeze(one[2], other[2], unit, step)
     reasons.append(f"span clamped to {span:.2f} m (was {distance:.2f} m)")
     return True
 
 
-def _squeeze(one: list[float], other: list[float], unit: list[float], shrink: float) -> None:
-    """Scale the component of ``other - one`` along ``unit`` by ``shrink``, keeping the mean."""
-    half = (1.0 - shrink) * sum((b - a) * u for a, b, u in zip(one, other, unit, strict=True)) / 2
+def _squeeze(one: list[float], other: list[float], unit: list[float], step: float) -> None:
+    """Shrink the component of ``other - one`` along ``unit`` by the fraction 2·step, in place.
+
+    Each vector moves by half the change, so their mean is kept.
+    """
+    along = (
+        (other[0] - one[0]) * unit[0]
+        + (other[1] - one[1]) * unit[1]
+        + (other[2] - one[2]) * unit[2]
+    )
     for axis in range(3):
-        one[axis] += half * unit[axis]
-        other[axis] -= half * unit[axis]
+        one[axis] += step * along * unit[axis]
+        other[axis] -= step * along * unit[axis]
 
 
 def hold_setpoints(last: Mapping[str, Setpoint]) -> dict[str, Setpoint]:
