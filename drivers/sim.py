@@ -109,9 +109,6 @@ class SimMocap(MocapSource):
         self._wall_start: float | None = None
         self.missed_frames = 0
 
-    def now_s(self) -> float:
-        return self._lab.time_s
-
     async def next_frame(self) -> MocapFrame:
         frame = self._lab.step_to_next_frame()
         if self._speed is None:

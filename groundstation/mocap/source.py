@@ -8,7 +8,11 @@ from groundstation.types import MocapFrame
 
 
 class MocapSource(ABC):
-    """Frames of cf1, cf2 and the box, in order, on the station's clock."""
+    """Frames of cf1, cf2 and the box, in order.
+
+    The source is the station's clock: frames are stamped on it (``MocapFrame.time_s``), in
+    sim time for the simulated lab, wall time for a real one.
+    """
 
     missed_frames: int = 0
     """Frames that came while the station was still busy with an earlier one."""
@@ -16,10 +20,6 @@ class MocapSource(ABC):
     @abstractmethod
     async def next_frame(self) -> MocapFrame:
         """Wait for the next frame."""
-
-    @abstractmethod
-    def now_s(self) -> float:
-        """The clock frames are stamped with (s): sim time in simulation, wall otherwise."""
 
     @abstractmethod
     async def close(self) -> None:

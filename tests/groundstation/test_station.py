@@ -146,3 +146,23 @@ def test_same_seed_same_flight() -> None:
     again = Flight("roll", seed=5).result.metrics
     assert first.box_position_error_rms_m == again.box_position_error_rms_m
     assert first.ticks == again.ticks
+
+
+def test_auto_step_rolls_on_high_friction(tmp_path: Path) -> None:
+    text = (MISSIONS / "roll.yaml").read_text()
+    start = text.index("  - action: roll")
+    end = text.index("  - action: land")
+    auto = "  - action: auto\n    target_m: [0.155, 0.5]\n    duration_s: 4.0\n"
+    path = tmp_path / "auto.yaml"
+    path.write_text(text[:start] + auto + text[end:])
+    mission = load_mission(path).mission
+    backend = SimBackend(mission, seed=2, speed=None)
+    try:
+        station = Station(mission, backend.fleet, backend.mocap)
+        assert station.plan[1].action == "roll" and "tips" in station.plan[1].reason
+        result = asyncio.run(station.run())
+        box = backend.lab.truth().box
+    finally:
+        backend.close()
+    assert result.outcome is Outcome.COMPLETED, result.reason
+    assert box.position[0] == pytest.approx(0.155, abs=0.04)
