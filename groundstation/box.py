@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -35,6 +35,17 @@ from numpy.typing import ArrayLike, NDArray
 from groundstation.constants import GRAVITY_M_S2
 
 FloatArray = NDArray[np.float64]
+
+
+class PathSample(Protocol):
+    """What a box reference needs of a path sample (see groundstation.trajectories)."""
+
+    position: FloatArray
+    velocity: FloatArray
+    acceleration: FloatArray
+    yaw_rad: float
+    yaw_rate_rad_s: float
+    yaw_acceleration_rad_s2: float
 
 
 _HALF_PI = 0.5 * math.pi
@@ -250,6 +261,18 @@ class BoxReference:
             "tip_acceleration_rad_s2",
         ):
             object.__setattr__(self, name, _checked(name, getattr(self, name), -math.inf, math.inf))
+
+
+def reference_along(sample: PathSample) -> BoxReference:
+    """The reference of a box sliding along a path (no tip), from one sample of that path."""
+    return BoxReference(
+        sample.position,
+        sample.velocity,
+        sample.acceleration,
+        sample.yaw_rad,
+        sample.yaw_rate_rad_s,
+        sample.yaw_acceleration_rad_s2,
+    )
 
 
 def box_rotation(yaw_rad: float, tip_rad: float) -> FloatArray:

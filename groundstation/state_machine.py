@@ -23,7 +23,13 @@ from typing import Literal
 
 import numpy as np
 
-from groundstation.box import BoxGeometry, BoxReference, pivot_point, tipping_reference
+from groundstation.box import (
+    BoxGeometry,
+    BoxReference,
+    pivot_point,
+    reference_along,
+    tipping_reference,
+)
 from groundstation.control.box_control import BoxController, Placer, placement_setpoints
 from groundstation.control.free_flight import (
     FormationMove,
@@ -360,14 +366,7 @@ class BoxRunner(StepRunner):
         assert path is not None
         self._path_time_s += dt
         sample = path.sample(self._path_time_s)
-        desired = BoxReference(
-            sample.position,
-            sample.velocity,
-            sample.acceleration,
-            sample.yaw_rad,
-            sample.yaw_rate_rad_s,
-            sample.yaw_acceleration_rad_s2,
-        )
+        desired = reference_along(sample)
         self._desired = (np.array(sample.position), sample.yaw_rad)
         box = estimator.box(now_s)
         if box is None:

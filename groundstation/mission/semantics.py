@@ -18,6 +18,7 @@ from groundstation.box import (
     BoxReference,
     quad_offsets,
     quad_target,
+    reference_along,
     tipping_reference,
 )
 from groundstation.box import pivot_point as box_pivot
@@ -251,17 +252,7 @@ def _box_references(
         box = box_geometry(mission)
         for t in np.arange(0.0, step.box_path.duration_s + _SAMPLE_PERIOD_S, _SAMPLE_PERIOD_S):
             sample = step.box_path.sample(float(t))
-            yield (
-                BoxReference(
-                    sample.position,
-                    sample.velocity,
-                    sample.acceleration,
-                    sample.yaw_rad,
-                    sample.yaw_rate_rad_s,
-                    sample.yaw_acceleration_rad_s2,
-                ),
-                box,
-            )
+            yield reference_along(sample), box
     if step.roll is not None:
         roll = step.roll
         profile = TipProfile(math.pi / 2, roll.duration_per_face_s)
