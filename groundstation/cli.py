@@ -61,6 +61,51 @@ def _fly(args: argparse.Namespace) -> int:
     return fly(args)
 
 
+def _log_info(args: argparse.Namespace) -> int:
+    """Summarise a flight log (works on a crashed one too)."""
+    from groundstation.logs.info import format_info, log_info
+    from groundstation.logs.recover import LogError
+
+    try:
+        print(format_info(log_info(args.file)))
+    except LogError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    return EXIT_OK
+
+
+def _log_recover(args: argparse.Namespace) -> int:
+    """Salvage every complete chunk of a torn log into a valid file."""
+    from groundstation.logs.recover import LogError, recover
+
+    try:
+        result = recover(args.broken, args.out)
+    except LogError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    tail = f"; the file ended with: {result.tail_error}" if result.tail_error else ""
+    print(
+        f"recovered {result.messages} messages on {result.channels} channels "
+        f"({result.duration_s:.1f} s of flight) into {args.out}{tail}"
+    )
+    return EXIT_OK
+
+
+def _report(args: argparse.Namespace) -> int:
+    """Figures (PNG) and metrics (JSON) of a flight."""
+    from groundstation.logs.reader import LogReadError
+    from groundstation.logs.report import ReportError, write_report
+
+    try:
+        written = write_report(args.file, args.output)
+    except (LogReadError, ReportError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    for path in written:
+        print(path)
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every sub-command."""
     parser = argparse.ArgumentParser(
@@ -94,6 +139,21 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("--dashboard-port", type=int, default=8080)
     fly.add_argument("--quiet", action="store_true", help="print only the final table")
     fly.set_defaults(handler=_fly)
+
+    log = commands.add_parser("log", help="flight logs: info, recover")
+    log_commands = log.add_subparsers(dest="log_command", required=True, metavar="LOG_COMMAND")
+    info = log_commands.add_parser("info", help="duration, channels, phases, metrics of a log")
+    info.add_argument("file", metavar="FILE.mcap")
+    info.set_defaults(handler=_log_info)
+    salvage = log_commands.add_parser("recover", help="salvage a log cut by a crash")
+    salvage.add_argument("broken", metavar="BROKEN.mcap")
+    salvage.add_argument("out", metavar="OUT.mcap")
+    salvage.set_defaults(handler=_log_recover)
+
+    report = commands.add_parser("report", help="figures (PNG) and metrics (JSON) of a flight")
+    report.add_argument("file", metavar="FILE.mcap")
+    report.add_argument("-o", "--output", required=True, metavar="DIR")
+    report.set_defaults(handler=_report)
     return parser
 
 

@@ -13,12 +13,19 @@ import asyncio
 import json
 import signal
 import sys
+from datetime import UTC, datetime
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from groundstation.metrics import format_summary
 from groundstation.mission import MissionError, load_mission
+from groundstation.mission.plan import PlannedStep
+from groundstation.mission.schema import Mission
 from groundstation.state_machine import Transition
 from groundstation.station import FlightResult, Outcome, Station, TickReport
+
+if TYPE_CHECKING:
+    from groundstation.logs.sink import LogSink
 
 EXIT_CODES = {
     Outcome.COMPLETED: 0,
@@ -75,25 +82,71 @@ def fly(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
-    if args.log and not args.no_log:
-        print("note: flight logs are not recorded yet; --log ignored", file=sys.stderr)
     if not args.headless:
         print("note: the dashboard is not available yet; flying headless", file=sys.stderr)
 
     from drivers.sim import SimBackend  # the only path to the simulator
 
     backend = SimBackend(mission, seed=args.seed, speed=args.speed)
+    sink = None
     try:
         station = Station(mission, backend.fleet, backend.mocap)
         printer = ProgressPrinter(len(station.plan), args.quiet)
         station.transition_subscribers.append(printer.transition)
         station.tick_subscribers.append(printer.tick)
+        if not args.no_log:
+            path = Path(args.log) if args.log else default_log_path(mission.name)
+            try:
+                sink = open_log(path, loaded.mission, station.plan, Path(args.mission))
+            except OSError as exc:
+                print(
+                    f"error: {path}: cannot write the flight log ({exc.strerror})", file=sys.stderr
+                )
+                return 2
+            station.transition_subscribers.append(sink.on_transition)
+            station.tick_subscribers.append(sink.on_tick)
         speed = "max" if args.speed is None else f"{args.speed:g}×"
         print(f"flying {mission.name} in the simulated lab (speed {speed}, seed {args.seed})")
         result = asyncio.run(_run(station))
     finally:
         backend.close()
+    if sink is not None:
+        stats = sink.close(result.metrics)
+        lost = stats.dropped + stats.rejected + sink.dropped
+        print(f"log: {stats.path} ({stats.messages} messages, {lost} dropped)")
     return _report(result, args.metrics)
+
+
+def default_log_path(mission_name: str) -> Path:
+    """logs/<UTC time>-<mission>.mcap"""
+    stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
+    return Path("logs") / f"{stamp}-{mission_name}.mcap"
+
+
+def open_log(
+    path: Path, mission: Mission, plan: tuple[PlannedStep, ...], mission_file: Path
+) -> LogSink:
+    """A flight log at ``path`` with the mission, version and command line stored in it."""
+    from groundstation import __version__
+    from groundstation.logs.messages import TelemetryEncoder
+    from groundstation.logs.schemas import SCHEMAS, TOPICS
+    from groundstation.logs.sink import LogSink
+    from groundstation.logs.writer import FlightLogWriter
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    flight = {
+        "software_version": __version__,
+        "command_line": " ".join(sys.argv),
+        "mission": mission.name,
+    }
+    writer = FlightLogWriter(
+        str(path),
+        schemas=SCHEMAS,
+        topics=TOPICS,
+        metadata={"flight": flight},
+        attachments=[("mission.yaml", "text/yaml", mission_file.read_bytes())],
+    )
+    return LogSink(writer, TelemetryEncoder(mission, plan))
 
 
 async def _run(station: Station) -> FlightResult:

@@ -28,6 +28,8 @@ from groundstation.types import BOX, VEHICLES, LinkState, Setpoint
 _AXES = "xyz"
 _SPAN_TOLERANCE_M = 1e-9
 """A span this little over the limit (m) is left alone, so clamping twice changes nothing."""
+_State = tuple[list[float], list[float], list[float]]
+"""A setpoint's position, velocity and acceleration as lists, edited in place while clamping."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -144,17 +146,14 @@ def clamp_setpoints(
         and _limit_span(states[first], states[second], limits, reasons)
     ):
         changed |= {first, second}
-        # Moving toward each other can turn a quad's motion past a bound it sits on outward.
+        # A quad left on a bound (the line to the other is parallel to it, to rounding) may
+        # have been handed motion through it.
         for name in VEHICLES:
             _fence(name, states[name], lower, upper, limits, reasons)
     return {
         name: _rebuilt(setpoint, states[name]) if name in changed else setpoint
         for name, setpoint in setpoints.items()
     }, tuple(reasons)
-
-
-_State = tuple[list[float], list[float], list[float]]
-"""A setpoint's position, velocity and acceleration as lists, edited in place while clamping."""
 
 
 def _rebuilt(setpoint: Setpoint, state: _State) -> Setpoint:

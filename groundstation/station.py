@@ -21,6 +21,7 @@ from enum import Enum
 import numpy as np
 
 from drivers.base import FleetDriver
+from groundstation.box import ContactGeometry
 from groundstation.estimation import Estimator
 from groundstation.metrics import FlightMetrics, FlightRecorder, compute_metrics
 from groundstation.mission.plan import box_geometry, build_plan, vehicle_profiles
@@ -33,8 +34,15 @@ from groundstation.safety import (
     clamp_setpoints,
     hold_setpoints,
 )
-from groundstation.state_machine import Command, Flight, StepRunner, Transition, make_runner
-from groundstation.types import VEHICLES, MocapFrame, Setpoint, VehicleStatus
+from groundstation.state_machine import (
+    Command,
+    Flight,
+    State,
+    StepRunner,
+    Transition,
+    make_runner,
+)
+from groundstation.types import VEHICLES, BoxState, MocapFrame, Setpoint, VehicleStatus
 
 ABORT_LAND_S = 3.0
 ABORT_WAIT_S = ABORT_LAND_S + 1.5
@@ -61,6 +69,9 @@ class TickReport:
     statuses: dict[str, VehicleStatus]
     compute_ms: float
     desired_box: tuple[np.ndarray, float] | None
+    box: BoxState | None
+    contact: ContactGeometry | None
+    in_contact: bool
 
 
 @dataclass(frozen=True, slots=True)
@@ -170,6 +181,9 @@ class Station:
                 statuses,
                 compute_ms,
                 runner.desired_box(),
+                self.estimator.box(now),
+                runner.step.contact,
+                runner.state in (State.INITIAL_CONTACT, State.ACTION),
             )
             for subscriber in self.tick_subscribers:
                 subscriber(report)

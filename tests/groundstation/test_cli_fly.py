@@ -40,7 +40,17 @@ def fly(*args: str, timeout: float = 120) -> subprocess.CompletedProcess[str]:
 
 def test_fly_roll_writes_metrics_and_exits_0(tmp_path: Path) -> None:
     metrics = tmp_path / "metrics.json"
-    result = fly("missions/roll.yaml", "--speed", "max", "--headless", "--metrics", str(metrics))
+    log = tmp_path / "roll.mcap"
+    result = fly(
+        "missions/roll.yaml",
+        "--speed",
+        "max",
+        "--headless",
+        "--metrics",
+        str(metrics),
+        "--log",
+        str(log),
+    )
     assert result.returncode == 0, result.stdout + result.stderr
     assert "step 2/3 roll" in result.stdout and "mission succeeded" in result.stdout
     data = json.loads(metrics.read_text())
@@ -49,6 +59,8 @@ def test_fly_roll_writes_metrics_and_exits_0(tmp_path: Path) -> None:
     assert [p["action"] for p in data["phases"]] == ["takeoff", "roll", "land"]
     assert data["ticks"] > 1000 and data["missed_ticks"] == 0
     assert data["tick_compute_p99_ms"] < 8.3
+    assert log.exists() and not log.with_name(log.name + ".part").exists()
+    assert f"log: {log}" in result.stdout
 
 
 @pytest.mark.parametrize(
@@ -60,15 +72,16 @@ def test_fly_roll_writes_metrics_and_exits_0(tmp_path: Path) -> None:
     ],
 )
 def test_bad_input_exits_2_with_one_line(args: list[str], message: str) -> None:
-    result = fly(*args, "--headless")
+    result = fly(*args, "--headless", "--no-log")
     assert result.returncode == 2
     assert message in result.stderr
     assert "Traceback" not in result.stderr
 
 
-def test_ctrl_c_lands_then_exits_130() -> None:
+def test_ctrl_c_lands_then_exits_130_with_a_finished_log(tmp_path: Path) -> None:
+    log = tmp_path / "hover.mcap"
     process = subprocess.Popen(
-        [*CATENARY, "fly", "missions/hover.yaml", "--headless"],
+        [*CATENARY, "fly", "missions/hover.yaml", "--headless", "--log", str(log)],
         cwd=ROOT,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -82,4 +95,9 @@ def test_ctrl_c_lands_then_exits_130() -> None:
         process.kill()
     assert process.returncode == 130, out + err
     assert "aborting: interrupted by the user" in out
-    assert "interrupted" in out.splitlines()[-1]
+    assert next(line for line in out.splitlines() if line.startswith("interrupted"))
+    info = subprocess.run(
+        [*CATENARY, "log", "info", str(log)], cwd=ROOT, capture_output=True, text=True, timeout=60
+    )
+    assert info.returncode == 0 and "CRASHED" not in info.stdout
+    assert "aborting: interrupted by the user" in info.stdout

@@ -36,7 +36,11 @@ CONNECTED = {"cf1": LinkState.CONNECTED, "cf2": LinkState.CONNECTED}
 SPAN_TOLERANCE_M = 1e-9
 
 
-def setpoint(position: tuple[float, ...], velocity=(0.0, 0.0, 0.0), acceleration=(0.0, 0.0, 0.0)):
+Vec = tuple[float, float, float]
+
+
+def setpoint(position: Vec, velocity: Vec = (0.0, 0.0, 0.0), acceleration: Vec = (0, 0, 0)):
+    """A setpoint with a fixed, nonzero yaw and yaw rate (so dropping them would show)."""
     return Setpoint(
         position=vector(position),
         velocity=vector(velocity),
@@ -46,7 +50,13 @@ def setpoint(position: tuple[float, ...], velocity=(0.0, 0.0, 0.0), acceleration
     )
 
 
+def fields(limits: SafetyLimits) -> dict[str, object]:
+    """The limits' constructor arguments."""
+    return {name: getattr(limits, name) for name in SafetyLimits.__dataclass_fields__}
+
+
 def same(a: Setpoint, b: Setpoint) -> bool:
+    """Equal vectors, yaw and yaw rate."""
     return (
         np.array_equal(a.position, b.position)
         and np.array_equal(a.velocity, b.velocity)
@@ -86,20 +96,8 @@ def test_limits_from_mission() -> None:
     ],
 )
 def test_limits_reject_impossible_values(change: dict[str, object], message: str) -> None:
-    values = {
-        field: getattr(LIMITS, field)
-        for field in (
-            "min_altitude_m",
-            "fence_min_m",
-            "fence_max_m",
-            "cable_length_m",
-            "max_span_ratio",
-            "mocap_timeout_s",
-            "land_after_s",
-        )
-    }
     with pytest.raises(ValueError, match=message):
-        SafetyLimits(**(values | change))
+        SafetyLimits(**(fields(LIMITS) | change))
 
 
 # --------------------------------------------------------------------------------------------
@@ -186,25 +184,25 @@ def test_clamping_twice_changes_nothing(cf1: Setpoint, cf2: Setpoint) -> None:
 
 
 inside = st.tuples(st.floats(-1.9, 1.9), st.floats(-1.9, 1.9), st.floats(0.2, 1.9))
+well_inside = st.tuples(st.floats(-1.6, 1.6), st.floats(-1.6, 1.6), st.floats(0.5, 1.6))
+nearby = st.tuples(st.floats(-0.3, 0.3), st.floats(-0.3, 0.3), st.floats(-0.3, 0.3))
 
 
-@given(inside, st.tuples(st.floats(-0.3, 0.3), st.floats(-0.3, 0.3), st.floats(-0.3, 0.3)))
-def test_setpoints_inside_the_limits_are_unchanged(start: tuple, offset: tuple) -> None:
-    end = tuple(min(max(s + o, lo + 0.01), hi - 0.01) for s, o, lo, hi in zip(
-        start, offset, LIMITS.lower_m, LIMITS.fence_max_m, strict=True
-    ))  # fmt: skip
+@given(well_inside, nearby)
+def test_setpoints_inside_the_limits_are_unchanged(start: Vec, offset: Vec) -> None:
+    end = (start[0] + offset[0], start[1] + offset[1], start[2] + offset[2])
     given_setpoints = {
         "cf1": setpoint(start, (0.5, -0.5, -1.0), (1.0, 1.0, -2.0)),
         "cf2": setpoint(end, (-0.5, 0.5, 1.0), (-1.0, -1.0, 2.0)),
     }
     safe, reasons = clamp_setpoints(given_setpoints, LIMITS)
     assert reasons == ()
-    assert safe == given_setpoints
+    assert safe == given_setpoints  # Setpoint compares by identity: the very same objects
     assert safe is not given_setpoints
 
 
 @given(inside, inside)
-def test_span_clamp_keeps_the_midpoint_and_direction(first: tuple, second: tuple) -> None:
+def test_span_clamp_keeps_the_midpoint_and_direction(first: Vec, second: Vec) -> None:
     p1, p2 = np.array(first), np.array(second)
     distance = float(np.linalg.norm(p2 - p1))
     safe, reasons = clamp_setpoints({"cf1": setpoint(first), "cf2": setpoint(second)}, LIMITS)
@@ -253,7 +251,7 @@ def test_outward_motion_on_a_bound_is_zeroed() -> None:
 
 
 def test_fence_floor_above_min_altitude_is_named() -> None:
-    limits = SafetyLimits(**{**_fields(LIMITS), "fence_min_m": (-2.0, -2.0, 0.3)})
+    limits = SafetyLimits(**{**fields(LIMITS), "fence_min_m": (-2.0, -2.0, 0.3)})
     safe, reasons = clamp_setpoints({"cf1": setpoint((0.0, 0.0, 0.2))}, limits)
     assert reasons == ("cf1 z raised to fence floor 0.30 m",)
     assert safe["cf1"].position[2] == 0.3
@@ -286,14 +284,18 @@ def test_span_is_measured_in_three_dimensions() -> None:
     np.testing.assert_allclose(safe["cf2"].position, [0.0, 0.0, 1.475])
 
 
-def test_span_clamp_does_not_push_a_quad_out_through_the_floor() -> None:
-    # cf1 sits on the min altitude; pulling the pair together slows cf2's approach, which
-    # would hand cf1 a downward velocity: it must be zeroed.
-    cf1 = setpoint((0.0, 0.0, 0.15), velocity=(0.0, 0.0, 0.0))
-    cf2 = setpoint((0.0, 0.0, 1.35), velocity=(0.0, 0.0, -1.0))
+def test_span_clamp_leaves_no_motion_out_through_a_bound() -> None:
+    # cf1 sits on the min altitude, cf2 one ulp above it: pulling them together leaves cf1 on
+    # the bound, and slowing cf2's approach hands cf1 a (tiny) downward velocity.
+    cf1 = setpoint((-0.6, 0.0, 0.15))
+    cf2 = setpoint((0.6, 0.0, math.nextafter(0.15, 1.0)), velocity=(-1.0, 0.0, 0.0))
     safe, reasons = clamp_setpoints({"cf1": cf1, "cf2": cf2}, LIMITS)
-    assert reasons[0] == "span clamped to 0.95 m (was 1.20 m)"
-    assert safe["cf1"].position[2] > 0.15
+    assert reasons == (
+        "span clamped to 0.95 m (was 1.20 m)",
+        "cf1 z motion beyond min altitude 0.15 m zeroed",
+    )
+    assert safe["cf1"].position[2] == 0.15
+    assert safe["cf1"].velocity[2] == 0.0
     assert_safe(safe, LIMITS)
 
 
@@ -312,10 +314,6 @@ def test_hold_setpoints_keep_position_and_yaw_without_motion() -> None:
         np.testing.assert_array_equal(sp.velocity, [0.0, 0.0, 0.0])
         np.testing.assert_array_equal(sp.acceleration, [0.0, 0.0, 0.0])
         assert sp.yaw_rate_rad_s == 0.0
-
-
-def _fields(limits: SafetyLimits) -> dict[str, object]:
-    return {name: getattr(limits, name) for name in SafetyLimits.__dataclass_fields__}
 
 
 # --------------------------------------------------------------------------------------------

@@ -1,0 +1,1 @@
+"""Flight logs: the MCAP writer, salvage of crashed logs, summaries, readers and reports."""

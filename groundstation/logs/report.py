@@ -1,0 +1,232 @@
+"""``catenary report``: a recorded flight's plots (PNG) and metrics (JSON), like the paper's.
+
+:func:`write_report` reads the log once for its metrics (:mod:`groundstation.logs.analysis`)
+and once for the plotted series, and writes into the output folder:
+
+* ``positions.png`` — x, y and z against time: both quads, the box and the box's desired
+  position (dashed), with the plan's phases shaded and labelled;
+* ``xy_path.png`` — the box's path in the floor plane over its desired path (equal aspect);
+* ``errors.png`` — the box's position error (desired − actual) per axis and its yaw error
+  (wrapped to (−π, π]) against time, over the ticks that have both an estimate and a reference;
+* ``tilt.png`` — the box's tip angle against time;
+* ``metrics.json`` — :func:`~groundstation.logs.analysis.flight_metrics`.
+
+Times on the plots are seconds since the log's first message. Figures are drawn on
+matplotlib's Agg canvas directly (``Figure`` + ``FigureCanvasAgg``): no display is needed and
+no global pyplot state or backend choice is touched.
+"""
+
+from __future__ import annotations
+
+import json
+from array import array
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.transforms import blended_transform_factory
+
+from groundstation.logs.analysis import metrics_from_log
+from groundstation.logs.reader import FlightLog
+from groundstation.metrics import PhaseRecord
+
+FIGURES = ("positions.png", "xy_path.png", "errors.png", "tilt.png")
+"""Names of the figures :func:`write_report` writes, in order."""
+METRICS_FILE = "metrics.json"
+
+_AXES = ("x", "y", "z")
+_DEG_PER_RAD = 180.0 / np.pi
+_DPI = 120
+_BOX_COLOUR = "tab:green"
+_DESIRED_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.0}
+_TRACKS = {"/cf1/state": "cf1", "/cf2/state": "cf2", "/box/state": "box", "/box/desired": "desired"}
+"""Topic → name of the plotted track."""
+
+
+class ReportError(Exception):
+    """The report cannot be written (its folder or a file); one line, ``PATH: what``."""
+
+
+@dataclass(frozen=True, slots=True)
+class _Track:
+    """One topic's samples, appended as the log is read (values NaN where a message lacks them).
+
+    Attributes:
+        times_s: log time of each sample (s).
+        position_m: x, y and z of each sample (m, world), one array per axis.
+        yaw_rad: yaw of each sample (rad).
+        tilt_rad: tip angle of each sample (rad).
+    """
+
+    times_s: array = field(default_factory=lambda: array("d"))
+    position_m: tuple[array, array, array] = field(
+        default_factory=lambda: (array("d"), array("d"), array("d"))
+    )
+    yaw_rad: array = field(default_factory=lambda: array("d"))
+    tilt_rad: array = field(default_factory=lambda: array("d"))
+
+    def append(self, time_s: float, data: dict) -> None:
+        """Add one message's sample."""
+        self.times_s.append(time_s)
+        position = data.get("position")
+        valid = isinstance(position, list) and len(position) == 3
+        for axis, values in enumerate(self.position_m):
+            values.append(_float(position[axis]) if valid else np.nan)
+        self.yaw_rad.append(_float(data.get("yaw")))
+        self.tilt_rad.append(_float(data.get("tilt")))
+
+    @property
+    def times(self) -> np.ndarray:
+        """:attr:`times_s` as an array (s)."""
+        return np.asarray(self.times_s)
+
+    def axis(self, index: int) -> np.ndarray:
+        """Positions along world axis ``index`` (0 x, 1 y, 2 z) as an array (m)."""
+        return np.asarray(self.position_m[index])
+
+
+def _float(value: object) -> float:
+    """``value`` as a float, NaN when it is not a number."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return np.nan
+    return float(value)
+
+
+def write_report(log_path: str | Path, out_dir: str | Path) -> list[Path]:
+    """Write the figures and the metrics of a flight log into ``out_dir`` (created if needed).
+
+    Args:
+        log_path: the flight's MCAP file.
+        out_dir: the folder to write into; existing files of the same names are replaced.
+
+    Returns:
+        The files written: the :data:`FIGURES`, then :data:`METRICS_FILE`.
+
+    Raises:
+        ~groundstation.logs.reader.LogReadError: the log cannot be read.
+        ReportError: the folder or a file cannot be written.
+    """
+    with FlightLog(log_path) as log:
+        metrics = metrics_from_log(log)
+        tracks = {name: _Track() for name in _TRACKS.values()}
+        for message in log.messages(tuple(_TRACKS)):
+            tracks[_TRACKS[message.topic]].append(message.time_s, message.data)
+        origin_s = log.start_s
+    out = Path(out_dir)
+    written = [out / name for name in (*FIGURES, METRICS_FILE)]
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        figures = (
+            _positions(tracks, metrics.phases, origin_s),
+            _xy_path(tracks),
+            _errors(tracks, metrics.phases, origin_s),
+            _tilt(tracks["box"], metrics.phases, origin_s),
+        )
+        for figure, path in zip(figures, written[:-1], strict=True):
+            figure.savefig(path, dpi=_DPI)
+        text = json.dumps(metrics.to_json_dict(), indent=2, allow_nan=False) + "\n"
+        written[-1].write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise ReportError(f"{exc.filename or out}: cannot write: {exc.strerror or exc}") from None
+    return written
+
+
+def _figure(rows: int, height_in: float) -> tuple[Figure, list[Axes]]:
+    """A figure on an Agg canvas with ``rows`` stacked axes sharing the time axis."""
+    figure = Figure(figsize=(10.0, height_in), layout="constrained")
+    FigureCanvasAgg(figure)
+    axes = list(figure.subplots(rows, 1, sharex=True, squeeze=False)[:, 0])
+    axes[-1].set_xlabel("time [s]")
+    return figure, axes
+
+
+def _shade_phases(axes: Sequence[Axes], phases: Sequence[PhaseRecord], origin_s: float) -> None:
+    """Shade each phase on every axes, alternately light and darker, and label it on top."""
+    for index, phase in enumerate(phases):
+        start, end = phase.start_s - origin_s, phase.end_s - origin_s
+        for ax in axes:
+            ax.axvspan(start, end, color="grey", alpha=0.08 if index % 2 else 0.18, linewidth=0)
+        top = axes[0]
+        top.text(
+            0.5 * (start + end),
+            1.01,
+            phase.name if phase.success else f"{phase.name} (failed)",
+            transform=blended_transform_factory(top.transData, top.transAxes),
+            ha="center",
+            va="bottom",
+            fontsize=7,
+        )
+
+
+def _legend(ax: Axes) -> None:
+    """A legend on ``ax`` if anything on it is labelled."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="best", fontsize=8)
+
+
+def _positions(tracks: dict[str, _Track], phases: Sequence[PhaseRecord], origin_s: float) -> Figure:
+    """x, y, z of both quads, the box and its desired position against time."""
+    figure, axes = _figure(3, 8.0)
+    for index, ax in enumerate(axes):
+        for name, style in (("cf1", {"color": "tab:blue"}), ("cf2", {"color": "tab:orange"})):
+            track = tracks[name]
+            ax.plot(track.times - origin_s, track.axis(index), label=name, linewidth=1.0, **style)
+        box, desired = tracks["box"], tracks["desired"]
+        ax.plot(box.times - origin_s, box.axis(index), color=_BOX_COLOUR, label="box")
+        ax.plot(
+            desired.times - origin_s, desired.axis(index), label="box desired", **_DESIRED_STYLE
+        )
+        ax.set_ylabel(f"{_AXES[index]} [m]")
+    _shade_phases(axes, phases, origin_s)
+    _legend(axes[0])
+    return figure
+
+
+def _xy_path(tracks: dict[str, _Track]) -> Figure:
+    """The box's path in the floor plane over its desired path, equal aspect."""
+    figure = Figure(figsize=(7.0, 7.0), layout="constrained")
+    FigureCanvasAgg(figure)
+    ax = figure.subplots()
+    desired, box = tracks["desired"], tracks["box"]
+    ax.plot(desired.axis(0), desired.axis(1), label="desired", **_DESIRED_STYLE)
+    ax.plot(box.axis(0), box.axis(1), color=_BOX_COLOUR, label="box")
+    if len(box.times_s):
+        ax.plot(box.position_m[0][0], box.position_m[1][0], "o", color=_BOX_COLOUR, label="start")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.grid(True, linewidth=0.3)
+    _legend(ax)
+    return figure
+
+
+def _errors(tracks: dict[str, _Track], phases: Sequence[PhaseRecord], origin_s: float) -> Figure:
+    """Box position error (desired − actual) per axis and wrapped yaw error against time."""
+    box, desired = tracks["box"], tracks["desired"]
+    times, at_box, at_desired = np.intersect1d(box.times, desired.times, return_indices=True)
+    figure, axes = _figure(4, 9.0)
+    for index in range(3):
+        error_m = desired.axis(index)[at_desired] - box.axis(index)[at_box]
+        axes[index].plot(times - origin_s, 1000.0 * error_m, color=_BOX_COLOUR, linewidth=1.0)
+        axes[index].set_ylabel(f"e{_AXES[index]} [mm]")
+    yaw_error = np.asarray(desired.yaw_rad)[at_desired] - np.asarray(box.yaw_rad)[at_box]
+    wrapped = np.angle(np.exp(1j * yaw_error))
+    axes[3].plot(times - origin_s, _DEG_PER_RAD * wrapped, color=_BOX_COLOUR, linewidth=1.0)
+    axes[3].set_ylabel("yaw error [deg]")
+    for ax in axes:
+        ax.axhline(0.0, color="black", linewidth=0.5)
+    _shade_phases(axes, phases, origin_s)
+    return figure
+
+
+def _tilt(box: _Track, phases: Sequence[PhaseRecord], origin_s: float) -> Figure:
+    """The box's tip angle against time."""
+    figure, axes = _figure(1, 3.5)
+    axes[0].plot(box.times - origin_s, _DEG_PER_RAD * np.asarray(box.tilt_rad), color=_BOX_COLOUR)
+    axes[0].set_ylabel("tip angle [deg]")
+    _shade_phases(axes, phases, origin_s)
+    return figure

@@ -1,0 +1,343 @@
+"""The flight log writer: JSON messages into an MCAP file, off the control tick, crash-safe.
+
+:class:`FlightLogWriter` owns one file. The control loop calls :meth:`FlightLogWriter.submit`,
+which only puts ``(topic, log time, dict)`` into a bounded queue and never blocks; a thread of
+the writer's own encodes each dict as JSON and appends it to a zstd-compressed chunk. Once a
+second (``flush_period_s``) the thread closes the chunk in progress, writes it out and fsyncs,
+so a process killed at any moment loses at most the last second or so: what is on disk is a
+torn but readable MCAP file that :func:`groundstation.logs.recover.recover` turns back into a
+valid one.
+
+The file is written as ``<path>.part``; :meth:`FlightLogWriter.close` drains the queue, writes
+the closing metadata (the flight's metrics), the summary and the index, and renames it to
+``<path>``. A ``.part`` file therefore always means a flight that did not end cleanly. If the
+program ends without calling ``close`` (an exception in the flight loop), the thread notices
+that the main thread has finished and closes the file itself.
+
+The thread is not a daemon: the interpreter waits for it, so the file is finished before the
+process exits.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import os
+import queue
+import threading
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import msgspec
+from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
+
+from groundstation import __version__
+
+_LOG = logging.getLogger(__name__)
+
+_POLL_S = 0.1
+"""Longest wait for a message before the thread checks its flush timer and stop flag (s)."""
+
+_Item = tuple[str, int, Mapping[str, Any]]
+"""A submitted message: topic, log time (ns), JSON object."""
+
+_MAX_TIME_NS = 2**64 - 1
+"""MCAP times are unsigned 64-bit nanoseconds."""
+
+_ENCODE = msgspec.json.Encoder().encode
+"""Compact JSON (msgspec: ~10× the stdlib's speed). It writes NaN and infinity as null."""
+
+_NULL_VALUES = (b":null", b",null", b"[null")
+"""Our schemas allow no null: a null value in the output can only be a NaN or an infinity."""
+
+_UNENCODABLE = (TypeError, msgspec.EncodeError, RecursionError)
+"""What encoding raises for non-JSON types and reference cycles."""
+
+Attachment = tuple[str, str, bytes]
+"""``(name, media type, data)`` of a file stored in the log, e.g. the mission YAML."""
+
+
+@dataclass(frozen=True, slots=True)
+class LogStats:
+    """What a closed flight log holds.
+
+    Attributes:
+        path: the finished MCAP file.
+        messages: messages written.
+        dropped: messages refused because the queue was full.
+        rejected: messages that could not be written: not JSON-encodable (NaN, infinity,
+            non-JSON types), a topic without a schema, or a log time outside MCAP's range.
+        bytes: size of the file (bytes).
+    """
+
+    path: Path
+    messages: int
+    dropped: int
+    rejected: int
+    bytes: int
+
+
+class FlightLogWriter:
+    """Writes one flight's MCAP log from a thread of its own.
+
+    Channels are registered on their topic's first message, each with the JSON Schema named
+    by ``topics``; metadata records and attachments are written at once, before any message.
+
+    Args:
+        path: the finished log's path; it is written as ``path + ".part"`` until closed.
+        schemas: JSON Schema of each schema name.
+        topics: schema name of each topic that may be submitted.
+        metadata: metadata records written first, name → ``{key: value}`` (e.g. ``"flight"``
+            with the software version, the command line and the mission's name).
+        attachments: files stored in the log, ``(name, media type, data)`` (e.g.
+            ``("mission.yaml", "text/yaml", ...)``).
+        queue_size: messages waiting to be written before new ones are dropped.
+        flush_period_s: longest time a written message stays in memory before it reaches the
+            file (s); a crash loses about this much of the flight.
+        chunk_size: uncompressed size at which a chunk is written even before the flush
+            period is up (bytes).
+
+    Raises:
+        ValueError: a topic names a schema that is not in ``schemas``.
+        TypeError: a schema is not JSON-encodable (ValueError if it holds NaN or infinity).
+        OSError: the ``.part`` file cannot be created or written.
+    """
+
+    __slots__ = (
+        "_close_lock",
+        "_closed",
+        "_drop_lock",
+        "_dropped",
+        "_extra_metadata",
+        "_failure",
+        "_file",
+        "_flush_period_s",
+        "_messages",
+        "_part",
+        "_path",
+        "_put",
+        "_queue",
+        "_rejected",
+        "_schema_data",
+        "_stats",
+        "_stop",
+        "_thread",
+        "_topics",
+        "_writer",
+    )
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        schemas: Mapping[str, dict[str, Any]],
+        topics: Mapping[str, str],
+        metadata: Mapping[str, Mapping[str, str]],
+        attachments: Sequence[Attachment],
+        queue_size: int = 50_000,
+        flush_period_s: float = 1.0,
+        chunk_size: int = 256 * 1024,
+    ) -> None:
+        unknown = sorted({name for name in topics.values() if name not in schemas})
+        if unknown:
+            raise ValueError(f"topics name schemas that are not given: {', '.join(unknown)}")
+        self._schema_data = {
+            name: json.dumps(schema, allow_nan=False, separators=(",", ":")).encode()
+            for name, schema in schemas.items()
+        }
+        self._topics = dict(topics)
+        self._path = Path(path)
+        self._part = Path(f"{self._path}.part")
+        self._flush_period_s = flush_period_s
+        # submitted messages; None (queued by close) stops the thread at once
+        self._queue: queue.Queue[_Item | None] = queue.Queue(maxsize=queue_size)
+        self._put = self._queue.put_nowait
+        self._closed = False
+        self._close_lock = threading.Lock()
+        self._drop_lock = threading.Lock()
+        self._stop = threading.Event()
+        self._dropped = 0
+        self._messages = 0
+        self._rejected = 0
+        self._extra_metadata: Mapping[str, Mapping[str, str]] = {}
+        self._failure: Exception | None = None
+        self._stats: LogStats | None = None
+
+        self._file = self._part.open("wb")
+        try:
+            self._writer = Writer(
+                self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD
+            )
+            self._writer.start(
+                profile="", library=f"catenary-groundstation {__version__}; {LIBRARY_IDENTIFIER}"
+            )
+            now_ns = time.time_ns()
+            for name, values in metadata.items():
+                self._writer.add_metadata(name, dict(values))
+            for name, media_type, data in attachments:
+                self._writer.add_attachment(now_ns, now_ns, name, media_type, data)
+            self._sync()
+        except BaseException:
+            self._file.close()
+            self._part.unlink()
+            raise
+        self._thread = threading.Thread(target=self._run, name="flight-log-writer", daemon=False)
+        self._thread.start()
+
+    @property
+    def dropped(self) -> int:
+        """Messages refused so far because the queue was full."""
+        return self._dropped
+
+    def submit(self, topic: str, log_time_ns: int, message: Mapping[str, Any]) -> bool:
+        """Queue a message for writing; never blocks, never encodes.
+
+        The message is encoded later, in the writer's thread: do not change it afterwards.
+
+        Args:
+            topic: one of the writer's topics.
+            log_time_ns: the message's log time (and publish time) (ns since the Unix epoch).
+            message: the JSON object to write.
+
+        Returns:
+            ``True`` if queued; ``False`` if the writer is closed or the queue is full (the
+            message is then counted in :attr:`dropped`).
+        """
+        if self._closed:
+            return False
+        try:
+            self._put((topic, log_time_ns, message))
+        except queue.Full:
+            with self._drop_lock:
+                self._dropped += 1
+            return False
+        return True
+
+    def close(self, extra_metadata: Mapping[str, Mapping[str, str]] = {}) -> LogStats:
+        """Write every queued message, then ``extra_metadata``, finish and rename the file.
+
+        Calling it again returns the same stats and writes nothing.
+
+        Args:
+            extra_metadata: metadata records written last, name → ``{key: value}`` (e.g.
+                ``"metrics"`` with ``{"json": ...}``).
+
+        Returns:
+            What the finished file holds.
+
+        Raises:
+            OSError: writing failed; the ``.part`` file is left for recovery.
+        """
+        with self._close_lock:
+            if self._stats is not None:
+                return self._stats
+            self._closed = True
+            self._extra_metadata = extra_metadata
+            self._stop.set()
+            with contextlib.suppress(queue.Full):  # if full, the thread sees the flag later
+                self._put(None)
+            self._thread.join()
+            if self._failure is not None:
+                raise self._failure
+            with self._drop_lock:
+                self._dropped += self._queue.qsize()  # submitted while close was starting
+            self._stats = LogStats(
+                path=self._path,
+                messages=self._messages,
+                dropped=self._dropped,
+                rejected=self._rejected,
+                bytes=self._path.stat().st_size,
+            )
+            return self._stats
+
+    # --- the writer's thread -------------------------------------------------------------------
+
+    def _run(self) -> None:
+        try:
+            with self._file:
+                self._pump()
+                for name, values in self._extra_metadata.items():
+                    self._writer.add_metadata(name, dict(values))
+                self._writer.finish()
+                self._sync()
+            os.replace(self._part, self._path)
+        except Exception as exc:
+            _LOG.exception("flight log: writing failed; %s is left for recovery", self._part)
+            self._failure = exc
+
+    def _pump(self) -> None:
+        """Write queued messages until closed (or the main thread is gone), flushing on time."""
+        get = self._queue.get
+        main = threading.main_thread()
+        channels: dict[str, int] = {}
+        schema_ids: dict[str, int] = {}
+        rejected_topics: set[str] = set()
+        unflushed = False
+        next_flush = time.monotonic() + self._flush_period_s
+        while True:
+            try:
+                item = get(timeout=_POLL_S)
+            except queue.Empty:
+                if self._stop.is_set() or not main.is_alive():
+                    return
+            else:
+                if item is None:
+                    return
+                topic, log_time_ns, message = item
+                reason = self._write(topic, log_time_ns, message, channels, schema_ids)
+                if reason is None:
+                    unflushed = True
+                else:
+                    self._rejected += 1
+                    if topic not in rejected_topics:  # say it once per topic, count the rest
+                        rejected_topics.add(topic)
+                        _LOG.warning("flight log: message on %s not written: %s", topic, reason)
+            now = time.monotonic()
+            if now >= next_flush:
+                if unflushed:
+                    self._sync()
+                    unflushed = False
+                next_flush = now + self._flush_period_s
+
+    def _write(
+        self,
+        topic: str,
+        log_time_ns: int,
+        message: Mapping[str, Any],
+        channels: dict[str, int],
+        schema_ids: dict[str, int],
+    ) -> str | None:
+        """Encode and add one message; the reason it cannot be written, or ``None``."""
+        channel_id = channels.get(topic)
+        if channel_id is None:
+            schema_name = self._topics.get(topic)
+            if schema_name is None:
+                return "unknown topic"
+            schema_id = schema_ids.get(schema_name)
+            if schema_id is None:
+                schema_id = self._writer.register_schema(
+                    schema_name, "jsonschema", self._schema_data[schema_name]
+                )
+                schema_ids[schema_name] = schema_id
+            channel_id = self._writer.register_channel(topic, "json", schema_id)
+            channels[topic] = channel_id
+        if type(log_time_ns) is not int or not 0 <= log_time_ns <= _MAX_TIME_NS:
+            return f"log time {log_time_ns!r} is not an integer in [0, 2**64) ns"
+        try:
+            data = _ENCODE(message)
+        except _UNENCODABLE as exc:
+            return f"not JSON-encodable ({exc})"
+        if any(null in data for null in _NULL_VALUES):
+            return "not JSON-encodable (NaN or infinity)"
+        self._writer.add_message(channel_id, log_time_ns, data, log_time_ns)
+        self._messages += 1
+        return None
+
+    def _sync(self) -> None:
+        """Write out the chunk in progress and make the file durable."""
+        self._writer.flush()
+        os.fsync(self._file.fileno())
