@@ -45,6 +45,12 @@ _POLL_S = 0.1
 _Item = tuple[str, int, Mapping[str, Any]]
 """A submitted message: topic, log time (ns), JSON object."""
 
+_NOTHING = object()
+"""Stands for an empty poll, so the flush timer is checked then too."""
+
+_BATCH = 256
+"""Most messages taken from the queue at once between flush checks."""
+
 _MAX_TIME_NS = 2**64 - 1
 """MCAP times are unsigned 64-bit nanoseconds."""
 
@@ -271,7 +277,7 @@ class FlightLogWriter:
 
     def _pump(self) -> None:
         """Write queued messages until closed (or the main thread is gone), flushing on time."""
-        get = self._queue.get
+        get, get_nowait = self._queue.get, self._queue.get_nowait
         main = threading.main_thread()
         channels: dict[str, int] = {}
         schema_ids: dict[str, int] = {}
@@ -280,28 +286,34 @@ class FlightLogWriter:
         next_flush = time.monotonic() + self._flush_period_s
         while True:
             try:
-                item = get(timeout=_POLL_S)
+                batch = [get(timeout=_POLL_S)]
             except queue.Empty:
                 if self._stop.is_set() or not main.is_alive():
                     return
-            else:
+                batch = []
+            # Take whatever else is waiting without the timed wait's locking.
+            with contextlib.suppress(queue.Empty):
+                while len(batch) < _BATCH:
+                    batch.append(get_nowait())
+            for item in batch or [_NOTHING]:
                 if item is None:
                     return
-                topic, log_time_ns, message = item
-                reason = self._write(topic, log_time_ns, message, channels, schema_ids)
-                if reason is None:
-                    unflushed = True
-                else:
-                    self._rejected += 1
-                    if topic not in rejected_topics:  # say it once per topic, count the rest
-                        rejected_topics.add(topic)
-                        _LOG.warning("flight log: message on %s not written: %s", topic, reason)
-            now = time.monotonic()
-            if now >= next_flush:
-                if unflushed:
-                    self._sync()
-                    unflushed = False
-                next_flush = now + self._flush_period_s
+                if item is not _NOTHING:
+                    topic, log_time_ns, message = item
+                    reason = self._write(topic, log_time_ns, message, channels, schema_ids)
+                    if reason is None:
+                        unflushed = True
+                    else:
+                        self._rejected += 1
+                        if topic not in rejected_topics:  # say it once per topic
+                            rejected_topics.add(topic)
+                            _LOG.warning("flight log: message on %s not written: %s", topic, reason)
+                now = time.monotonic()
+                if now >= next_flush:
+                    if unflushed:
+                        self._sync()
+                        unflushed = False
+                    next_flush = now + self._flush_period_s
 
     def _write(
         self,
