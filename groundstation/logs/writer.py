@@ -20,13 +20,12 @@ process exits.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import logging
 import os
-import queue
 import threading
 import time
+from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,8 +38,8 @@ from groundstation import __version__
 
 _LOG = logging.getLogger(__name__)
 
-_POLL_S = 0.1
-"""Longest wait for a message before the thread checks its flush timer and stop flag (s)."""
+_IDLE_S = 0.002
+"""How long the thread sleeps when there is nothing to write (s)."""
 
 _Item = tuple[str, int, Mapping[str, Any]]
 """A submitted message: topic, log time (ns), JSON object."""
@@ -55,10 +54,8 @@ _MAX_TIME_NS = 2**64 - 1
 """MCAP times are unsigned 64-bit nanoseconds."""
 
 _ENCODE = msgspec.json.Encoder().encode
-"""Compact JSON (msgspec: ~10× the stdlib's speed). It writes NaN and infinity as null."""
-
-_NULL_VALUES = (b":null", b",null", b"[null")
-"""Our schemas allow no null: a null value in the output can only be a NaN or an infinity."""
+"""Compact JSON (msgspec: ~10× the stdlib's speed). It writes NaN and infinity as null, and
+our schemas allow no null, so a null value in the output can only be a NaN or an infinity."""
 
 _UNENCODABLE = (TypeError, msgspec.EncodeError, RecursionError)
 """What encoding raises for non-JSON types and reference cycles."""
@@ -114,6 +111,7 @@ class FlightLogWriter:
     """
 
     __slots__ = (
+        "_capacity",
         "_close_lock",
         "_closed",
         "_drop_lock",
@@ -122,11 +120,10 @@ class FlightLogWriter:
         "_failure",
         "_file",
         "_flush_period_s",
+        "_items",
         "_messages",
         "_part",
         "_path",
-        "_put",
-        "_queue",
         "_rejected",
         "_schema_data",
         "_stats",
@@ -159,9 +156,11 @@ class FlightLogWriter:
         self._path = Path(path)
         self._part = Path(f"{self._path}.part")
         self._flush_period_s = flush_period_s
-        # submitted messages; None (queued by close) stops the thread at once
-        self._queue: queue.Queue[_Item | None] = queue.Queue(maxsize=queue_size)
-        self._put = self._queue.put_nowait
+        # Submitted messages (None, queued by close, stops the thread): a deque bounded by
+        # hand — appends and pops are atomic, without queue.Queue's locking on every message;
+        # the thread polls it every 2 ms when it is empty.
+        self._items: deque[_Item | None] = deque()
+        self._capacity = queue_size
         self._closed = False
         self._close_lock = threading.Lock()
         self._drop_lock = threading.Lock()
@@ -215,12 +214,11 @@ class FlightLogWriter:
         """
         if self._closed:
             return False
-        try:
-            self._put((topic, log_time_ns, message))
-        except queue.Full:
+        if len(self._items) >= self._capacity:
             with self._drop_lock:
                 self._dropped += 1
             return False
+        self._items.append((topic, log_time_ns, message))
         return True
 
     def close(self, extra_metadata: Mapping[str, Mapping[str, str]] = {}) -> LogStats:
@@ -244,13 +242,12 @@ class FlightLogWriter:
             self._closed = True
             self._extra_metadata = extra_metadata
             self._stop.set()
-            with contextlib.suppress(queue.Full):  # if full, the thread sees the flag later
-                self._put(None)
+            self._items.append(None)
             self._thread.join()
             if self._failure is not None:
                 raise self._failure
             with self._drop_lock:
-                self._dropped += self._queue.qsize()  # submitted while close was starting
+                self._dropped += len(self._items)  # submitted while close was starting
             self._stats = LogStats(
                 path=self._path,
                 messages=self._messages,
@@ -277,7 +274,7 @@ class FlightLogWriter:
 
     def _pump(self) -> None:
         """Write queued messages until closed (or the main thread is gone), flushing on time."""
-        get, get_nowait = self._queue.get, self._queue.get_nowait
+        items, take = self._items, self._items.popleft
         main = threading.main_thread()
         channels: dict[str, int] = {}
         schema_ids: dict[str, int] = {}
@@ -285,16 +282,11 @@ class FlightLogWriter:
         unflushed = False
         next_flush = time.monotonic() + self._flush_period_s
         while True:
-            try:
-                batch = [get(timeout=_POLL_S)]
-            except queue.Empty:
-                if self._stop.is_set() or not main.is_alive():
+            batch = [take() for _ in range(min(len(items), _BATCH))]
+            if not batch:
+                if (self._stop.is_set() and not items) or not main.is_alive():
                     return
-                batch = []
-            # Take whatever else is waiting without the timed wait's locking.
-            with contextlib.suppress(queue.Empty):
-                while len(batch) < _BATCH:
-                    batch.append(get_nowait())
+                time.sleep(_IDLE_S)
             for item in batch or [_NOTHING]:
                 if item is None:
                     return
@@ -343,7 +335,7 @@ class FlightLogWriter:
             data = _ENCODE(message)
         except _UNENCODABLE as exc:
             return f"not JSON-encodable ({exc})"
-        if any(null in data for null in _NULL_VALUES):
+        if b":null" in data or b",null" in data or b"[null" in data:
             return "not JSON-encodable (NaN or infinity)"
         self._writer.add_message(channel_id, log_time_ns, data, log_time_ns)
         self._messages += 1
