@@ -31,6 +31,7 @@ from groundstation.safety import (
     SafetyAction,
     SafetyLimits,
     SafetyMonitor,
+    SafetyVerdict,
     clamp_setpoints,
     hold_setpoints,
 )
@@ -105,6 +106,7 @@ class Station:
         self._stop_reason: str | None = None
         self._estop = False
         self._last_setpoints: dict[str, Setpoint] = {}
+        self._missed_seen = 0
 
     # --- control from outside the loop (signal handlers, dashboard) ----------------------
 
@@ -221,7 +223,7 @@ class Station:
             return (*VEHICLES, "box")
         return VEHICLES
 
-    def _abort_reason(self, verdict) -> tuple[Outcome, str] | None:
+    def _abort_reason(self, verdict: SafetyVerdict) -> tuple[Outcome, str] | None:
         if self._stop_reason is not None:
             return Outcome.INTERRUPTED, self._stop_reason
         if verdict.action in (SafetyAction.LAND, SafetyAction.EMERGENCY_STOP):
@@ -259,7 +261,7 @@ class Station:
     def _record_tick(self, frame: MocapFrame, runner: StepRunner, index: int, ms: float) -> None:
         desired = runner.desired_box()
         box = self.estimator.box(frame.time_s)
-        missed = self.mocap.missed_frames > getattr(self, "_missed_seen", 0)
+        missed = self.mocap.missed_frames > self._missed_seen
         self._missed_seen = self.mocap.missed_frames
         if desired is not None and box is not None:
             self.recorder.add_tick(
