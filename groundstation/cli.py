@@ -91,6 +91,13 @@ def _log_recover(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _replay(args: argparse.Namespace) -> int:
+    """Serve the dashboard over a flight log until Ctrl-C."""
+    from groundstation.dashboard.replay import replay
+
+    return replay(args)
+
+
 def _report(args: argparse.Namespace) -> int:
     """Figures (PNG) and metrics (JSON) of a flight."""
     from groundstation.logs.reader import LogReadError
@@ -135,8 +142,19 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("--log", metavar="FILE.mcap", help="flight log file")
     fly.add_argument("--no-log", action="store_true", help="do not record a flight log")
     fly.add_argument("--metrics", metavar="FILE.json", help="write the flight's metrics")
-    fly.add_argument("--dashboard-host", default="127.0.0.1")
-    fly.add_argument("--dashboard-port", type=int, default=8080)
+    fly.add_argument(
+        "--dashboard-host",
+        default="127.0.0.1",
+        metavar="HOST",
+        help="address the dashboard listens on (default 127.0.0.1: this machine only)",
+    )
+    fly.add_argument("--dashboard-port", type=int, default=8080, metavar="PORT")
+    fly.add_argument(
+        "--autostart",
+        action="store_true",
+        help="with the dashboard: fly at once instead of waiting for its Start button, "
+        "and exit when the flight ends",
+    )
     fly.add_argument("--quiet", action="store_true", help="print only the final table")
     fly.set_defaults(handler=_fly)
 
@@ -149,6 +167,12 @@ def build_parser() -> argparse.ArgumentParser:
     salvage.add_argument("broken", metavar="BROKEN.mcap")
     salvage.add_argument("out", metavar="OUT.mcap")
     salvage.set_defaults(handler=_log_recover)
+
+    replay = commands.add_parser("replay", help="the dashboard, driven by a recorded flight")
+    replay.add_argument("file", metavar="FILE.mcap")
+    replay.add_argument("--dashboard-host", default="127.0.0.1", metavar="HOST")
+    replay.add_argument("--dashboard-port", type=int, default=8080, metavar="PORT")
+    replay.set_defaults(handler=_replay)
 
     report = commands.add_parser("report", help="figures (PNG) and metrics (JSON) of a flight")
     report.add_argument("file", metavar="FILE.mcap")

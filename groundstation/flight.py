@@ -13,8 +13,10 @@ import asyncio
 import json
 import signal
 import sys
+import threading
 from datetime import UTC, datetime
 from pathlib import Path
+from signal import SIGINT, SIGTERM
 from typing import TYPE_CHECKING
 
 from groundstation.metrics import format_summary
@@ -25,6 +27,9 @@ from groundstation.state_machine import Transition
 from groundstation.station import FlightResult, Outcome, Station, TickReport
 
 if TYPE_CHECKING:
+    import viser
+
+    from groundstation.dashboard.live import LiveDashboard
     from groundstation.logs.sink import LogSink
 
 EXIT_CODES = {
@@ -82,15 +87,36 @@ def fly(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
+    server = None
     if not args.headless:
-        print("note: the dashboard is not available yet; flying headless", file=sys.stderr)
+        from groundstation.dashboard.server import (
+            DashboardError,
+            exposure_warning,
+            start_server,
+            url_of,
+        )
+
+        try:
+            server = start_server(args.dashboard_host, args.dashboard_port)
+        except DashboardError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        warning = exposure_warning(args.dashboard_host)
+        if warning:
+            print(warning, file=sys.stderr)
 
     from drivers.sim import SimBackend  # the only path to the simulator
 
     backend = SimBackend(mission, seed=args.seed, speed=args.speed)
     sink = None
+    dashboard = None
+    interactive = server is not None and not args.autostart
     try:
-        station = Station(mission, backend.fleet, backend.mocap)
+        station = Station(mission, backend.fleet, backend.mocap, wait_for_start=interactive)
+        if server is not None:
+            from groundstation.dashboard.live import LiveDashboard
+
+            dashboard = LiveDashboard(server, station, mission)
         printer = ProgressPrinter(len(station.plan), args.quiet)
         station.transition_subscribers.append(printer.transition)
         station.tick_subscribers.append(printer.tick)
@@ -107,14 +133,49 @@ def fly(args: argparse.Namespace) -> int:
             station.tick_subscribers.append(sink.on_tick)
         speed = "max" if args.speed is None else f"{args.speed:g}×"
         print(f"flying {mission.name} in the simulated lab (speed {speed}, seed {args.seed})")
-        result = asyncio.run(_run(station))
+        if server is not None:
+            url = url_of(args.dashboard_host, server.get_port())
+            then = "press Start there to take off" if interactive else "flying now"
+            print(f"dashboard: {url} ({then}; Ctrl-C lands and exits)", flush=True)
+        result, by_signal = asyncio.run(_run(station, dashboard))
+    except BaseException:
+        _close_dashboard(server, dashboard)
+        raise
     finally:
         backend.close()
     if sink is not None:
         stats = sink.close(result.metrics)
         lost = stats.dropped + stats.rejected + sink.dropped
         print(f"log: {stats.path} ({stats.messages} messages, {lost} dropped)")
-    return _report(result, args.metrics)
+    code = _report(result, args.metrics)
+    if dashboard is not None:
+        dashboard.finish(result)
+        if interactive and not by_signal:
+            print("the dashboard stays up to look at the flight: Ctrl-C to exit", flush=True)
+            _wait_for_interrupt()
+    _close_dashboard(server, dashboard)
+    return code
+
+
+def _close_dashboard(server: viser.ViserServer | None, dashboard: LiveDashboard | None) -> None:
+    if dashboard is not None:
+        dashboard.close()
+    if server is not None:
+        from groundstation.dashboard.server import stop_server
+
+        stop_server(server)
+
+
+def _wait_for_interrupt() -> None:
+    """Block until Ctrl-C or SIGTERM."""
+    done = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: done.set()) for sig in (SIGINT, SIGTERM)}
+    try:
+        while not done.wait(0.5):
+            pass
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def default_log_path(mission_name: str) -> Path:
@@ -149,14 +210,26 @@ def open_log(
     return LogSink(writer, TelemetryEncoder(mission, plan))
 
 
-async def _run(station: Station) -> FlightResult:
+async def _run(
+    station: Station, dashboard: LiveDashboard | None = None
+) -> tuple[FlightResult, bool]:
+    """Fly; Ctrl-C or SIGTERM lands first. Returns the result and whether a signal came."""
     loop = asyncio.get_running_loop()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        loop.add_signal_handler(sig, station.request_stop)
+    signalled = False
+
+    def on_signal() -> None:
+        nonlocal signalled
+        signalled = True
+        station.request_stop()
+
+    for sig in (SIGINT, SIGTERM):
+        loop.add_signal_handler(sig, on_signal)
     try:
-        return await station.run()
+        if dashboard is not None:
+            dashboard.start(loop)
+        return await station.run(), signalled
     finally:
-        for sig in (signal.SIGINT, signal.SIGTERM):
+        for sig in (SIGINT, SIGTERM):
             loop.remove_signal_handler(sig)
 
 

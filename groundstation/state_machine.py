@@ -16,6 +16,7 @@ number of retries. Every transition carries a reason for people.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from enum import Enum
@@ -57,6 +58,8 @@ ROLL_REST_TILT_RAD = 0.15
 class State(Enum):
     """What a step is doing: the interaction states for box steps, a phase otherwise."""
 
+    WAITING = "waiting"
+    """On the ground before the flight, waiting for the operator's start."""
     TAKING_OFF = "taking_off"
     FLYING = "flying"
     LANDING = "landing"
@@ -92,6 +95,8 @@ class Transition:
     action: str
     state: State
     reason: str
+    warning: bool = False
+    """Something went wrong on the way (a retry, an abort, stale mocap): tell the operator."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -120,9 +125,11 @@ class StepRunner:
         self.transitions: list[Transition] = []
         self.started_s = 0.0
 
-    def _enter(self, now_s: float, state: State, reason: str) -> None:
+    def _enter(self, now_s: float, state: State, reason: str, warning: bool = False) -> None:
         self.state = state
-        self.transitions.append(Transition(now_s, self.step.index, self.step.action, state, reason))
+        self.transitions.append(
+            Transition(now_s, self.step.index, self.step.action, state, reason, warning)
+        )
 
     def _finish(self, now_s: float, success: bool, reason: str) -> None:
         self.finished, self.success, self.reason = True, success, reason
@@ -136,6 +143,11 @@ class StepRunner:
     def tick(self, now_s: float, estimator: Estimator) -> Command:
         """One tick of the step."""
         return self._tick(now_s, estimator)
+
+    def resume(self, now_s: float, estimator: Estimator) -> Command:
+        """Carry on after the operator held the vehicles: by default the step starts again
+        from where the vehicles are (a move flies to its goal in its full time)."""
+        return self.begin(now_s, estimator)
 
     def desired_box(self) -> tuple[np.ndarray, float] | None:
         """The box reference being tracked now (position, yaw), or None."""
@@ -156,11 +168,25 @@ def _positions(estimator: Estimator, now_s: float) -> list[np.ndarray]:
 class TakeoffRunner(StepRunner):
     """High-level take-off of both quads; done when both hover at the height."""
 
+    _climb: _Segment | None = None
+
     def _begin(self, now_s: float, estimator: Estimator) -> Command:
         spec = self.step.spec
         assert isinstance(spec, TakeoffStep)
         self._enter(now_s, State.TAKING_OFF, f"climbing to {spec.height_m:g} m")
         return Command(high_level=HighLevel("takeoff", spec.height_m, spec.duration_s))
+
+    def resume(self, now_s: float, estimator: Estimator) -> Command:
+        """After a hold the vehicles follow streamed setpoints, which the high-level commander
+        cannot take back (a take-off would be refused): climb on with streamed setpoints."""
+        spec = self.step.spec
+        assert isinstance(spec, TakeoffStep)
+        here = tuple(_positions(estimator, now_s))
+        goal = tuple(np.array([p[0], p[1], spec.height_m]) for p in here)
+        self.started_s = now_s
+        self._climb = _Segment(here, goal, now_s, spec.duration_s)  # type: ignore[arg-type]
+        self._enter(now_s, State.TAKING_OFF, f"climbing on to {spec.height_m:g} m")
+        return Command(self._climb.setpoints(now_s))
 
     def _tick(self, now_s: float, estimator: Estimator) -> Command:
         spec = self.step.spec
@@ -170,7 +196,7 @@ class TakeoffRunner(StepRunner):
             ok = all(abs(h - spec.height_m) < 0.1 for h in heights)
             words = ", ".join(f"{h:.2f}" for h in heights)
             self._finish(now_s, ok, f"hovering at {words} m" if ok else f"stuck at {words} m")
-        return Command()
+        return Command(None if self._climb is None else self._climb.setpoints(now_s))
 
 
 class LandRunner(StepRunner):
@@ -307,13 +333,13 @@ class BoxRunner(StepRunner):
         self._free(now_s, estimator, f"approaching the box for {self.step.action}")
         return self._tick(now_s, estimator)
 
-    def _free(self, now_s: float, estimator: Estimator, reason: str) -> None:
+    def _free(self, now_s: float, estimator: Estimator, reason: str, warning: bool = False) -> None:
         self._action = self._placer.places(self._resting_reference(estimator, now_s))
         goal = self._approach((self._action[0].position, self._action[1].position))
         here = tuple(_positions(estimator, now_s))
         distance = max(float(np.linalg.norm(g - h)) for g, h in zip(goal, here, strict=True))
         self._segment = _Segment(here, goal, now_s, max(2.5, distance / APPROACH_SPEED_M_S))
-        self._enter(now_s, State.FREE, reason)
+        self._enter(now_s, State.FREE, reason, warning)
 
     def _contact(self, now_s: float) -> None:
         goal = (self._action[0].position, self._action[1].position)
@@ -334,9 +360,21 @@ class BoxRunner(StepRunner):
     def _retry_or_fail(self, now_s: float, estimator: Estimator, why: str) -> None:
         if self._retries_left <= 0:
             self._finish(now_s, False, f"{why}; no retries left")
+            self.transitions[-1] = dataclasses.replace(self.transitions[-1], warning=True)
             return
         self._retries_left -= 1
-        self._free(now_s, estimator, f"{why}; retrying ({self._retries_left} left)")
+        self._free(now_s, estimator, f"{why}; retrying ({self._retries_left} left)", True)
+
+    def resume(self, now_s: float, estimator: Estimator) -> Command:
+        """A drag in progress carries on along its path from where it stopped; anything else
+        approaches the box again (a roll restarts the face it was on)."""
+        self._last_tick_s = now_s
+        if self.state is State.ACTION and self.step.roll is None:
+            return self._tick(now_s, estimator)
+        self._face_pivot = None
+        self._desired = None
+        self._free(now_s, estimator, "resuming: approaching the box again")
+        return self._tick(now_s, estimator)
 
     def _tick(self, now_s: float, estimator: Estimator) -> Command:
         dt = max(now_s - self._last_tick_s, 1e-3)

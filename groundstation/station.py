@@ -7,12 +7,19 @@ to the safety limits, send them, forward the mocap, and publish the tick to subs
 sends. Its compute time is measured (the frame budget is 1 / rate).
 
 Stopping: the mission ends, the safety monitor decides to land (stale mocap, lost link),
-an emergency stop is requested, or :meth:`Station.request_stop` is called (Ctrl-C) — then
-both vehicles land, the loop keeps ticking until they are down, and :meth:`run` returns.
+an emergency stop is requested, or :meth:`Station.request_stop` is called (Ctrl-C, the
+dashboard's Land) — then both vehicles land, the loop keeps ticking until they are down, and
+:meth:`run` returns.
+
+The operator's controls (the dashboard) are requests the loop takes at its next tick: start
+(a station made with ``wait_for_start`` ticks on the ground until then), hold and resume,
+switch the current box step between drag and roll, land, emergency stop. They only set
+flags, so they are safe to call from the asyncio loop's thread between ticks.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -24,7 +31,13 @@ from drivers.base import FleetDriver
 from groundstation.box import ContactGeometry
 from groundstation.estimation import Estimator
 from groundstation.metrics import FlightMetrics, FlightRecorder, compute_metrics
-from groundstation.mission.plan import box_geometry, build_plan, vehicle_profiles
+from groundstation.mission.plan import (
+    BoxPose,
+    box_geometry,
+    build_plan,
+    switch_action,
+    vehicle_profiles,
+)
 from groundstation.mission.schema import Mission
 from groundstation.mocap.source import MocapSource
 from groundstation.safety import (
@@ -43,7 +56,14 @@ from groundstation.state_machine import (
     Transition,
     make_runner,
 )
-from groundstation.types import VEHICLES, BoxState, MocapFrame, Setpoint, VehicleStatus
+from groundstation.types import (
+    VEHICLES,
+    BoxState,
+    MocapFrame,
+    Setpoint,
+    VehicleStatus,
+    vector,
+)
 
 ABORT_LAND_S = 3.0
 ABORT_WAIT_S = ABORT_LAND_S + 1.5
@@ -73,6 +93,10 @@ class TickReport:
     box: BoxState | None
     contact: ContactGeometry | None
     in_contact: bool
+    cable_tension_n: dict[str, float]
+    """Estimated cable tension at each quad (N); nan until the thrust is known."""
+    held: bool = False
+    """The operator holds the vehicles in place."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -87,7 +111,14 @@ class FlightResult:
 class Station:
     """Flies one mission with a fleet driver and a mocap source."""
 
-    def __init__(self, mission: Mission, fleet: FleetDriver, mocap: MocapSource) -> None:
+    def __init__(
+        self,
+        mission: Mission,
+        fleet: FleetDriver,
+        mocap: MocapSource,
+        *,
+        wait_for_start: bool = False,
+    ) -> None:
         self.mission = mission
         self.fleet = fleet
         self.mocap = mocap
@@ -107,6 +138,14 @@ class Station:
         self._estop = False
         self._last_setpoints: dict[str, Setpoint] = {}
         self._missed_seen = 0
+        self.waiting = wait_for_start
+        """On the ground until :meth:`request_start` (or a stop) — read-only outside."""
+        self.held = False
+        """The operator holds the vehicles — read-only outside."""
+        self._start_requested = False
+        self._hold_requested = False
+        self._switch_requested = False
+        self._safety_hold = False
 
     # --- control from outside the loop (signal handlers, dashboard) ----------------------
 
@@ -118,12 +157,29 @@ class Station:
         """Motors off now."""
         self._estop = True
 
+    def request_start(self) -> None:
+        """Take off and fly the plan (a station waiting for start); ignored otherwise."""
+        self._start_requested = True
+
+    def request_hold(self, hold: bool = True) -> None:
+        """Hold the vehicles where they are (True) or carry on with the step (False)."""
+        self._hold_requested = hold
+
+    def request_switch(self) -> None:
+        """Do the current box step the other way: drag ↔ roll."""
+        self._switch_requested = True
+
     # --- the loop ------------------------------------------------------------------------
 
     async def run(self) -> FlightResult:
         """Fly the plan; always returns (never raises for a flight problem)."""
         wall_start = time.perf_counter()
         await self.fleet.connect()
+        if self.waiting and not await self._wait_for_start():
+            metrics = compute_metrics(
+                self.recorder, success=False, wall_time_s=time.perf_counter() - wall_start
+            )
+            return FlightResult(Outcome.INTERRUPTED, self._stop_reason or "", metrics)
         self.fleet.arm()
         index, runner = 0, None
         outcome, reason = Outcome.COMPLETED, "every step done"
@@ -159,36 +215,23 @@ class Station:
                             runner.step.action,
                             runner.state,
                             f"aborting: {reason}",
+                            warning=True,
                         )
                     )
                     if verdict.action is SafetyAction.EMERGENCY_STOP:
                         self.fleet.emergency_stop()
                     else:
                         self.fleet.land(ABORT_LAND_S)
-                elif verdict.action is SafetyAction.HOLD:
-                    command = Command(hold_setpoints(self._last_setpoints))
                 else:
-                    command = runner.tick(now, self.estimator)
-                    self._flush(runner)
+                    self._note_safety_hold(now, runner, verdict)
+                    if self._switch_requested:
+                        runner, phase_start = self._switch(runner, phase_start, now)
+                    command = self._operate(runner, verdict, now)
             sent = self._execute(command)
             self.fleet.forward_mocap(frame)
             compute_ms = (time.perf_counter() - started) * 1e3
             self._record_tick(frame, runner, index, compute_ms)
-            report = TickReport(
-                frame,
-                runner.step.index,
-                runner.step.action,
-                runner.state.value,
-                sent,
-                statuses,
-                compute_ms,
-                runner.desired_box(),
-                self.estimator.box(now),
-                runner.step.contact,
-                runner.state in (State.INITIAL_CONTACT, State.ACTION),
-            )
-            for subscriber in self.tick_subscribers:
-                subscriber(report)
+            self._publish(frame, runner, sent, statuses, compute_ms)
             if abort_until is not None:
                 if now >= abort_until:
                     break
@@ -209,6 +252,148 @@ class Station:
         success = outcome is Outcome.COMPLETED
         metrics = compute_metrics(self.recorder, success=success, wall_time_s=wall)
         return FlightResult(outcome, reason, metrics)
+
+    async def _wait_for_start(self) -> bool:
+        """Tick on the ground until the operator starts (True) or stops (False) the flight.
+
+        A start is refused (with a warning) while mocap does not see every body fresh.
+        """
+        first = self.plan[0]
+        while True:
+            frame = await self.mocap.next_frame()
+            started = time.perf_counter()
+            now = frame.time_s
+            statuses = self.fleet.status()
+            thrusts = {name: status.thrust_n for name, status in statuses.items()}
+            self.estimator.update(now, frame.poses, thrusts)
+            if self._stop_reason is not None or self._estop:
+                self._stop_reason = self._stop_reason or "emergency stop before take-off"
+                self.waiting = False
+                return False
+            if self._start_requested:
+                self._start_requested = False
+                unseen = [
+                    name
+                    for name, seen in self.estimator.last_seen().items()
+                    if seen is None or now - seen > self.limits.mocap_timeout_s
+                ]
+                if unseen:
+                    words = f"cannot start: mocap does not see {', '.join(unseen)}"
+                    self._emit(Transition(now, 0, first.action, State.WAITING, words, True))
+                else:
+                    self.waiting = False
+                    return True
+            compute_ms = (time.perf_counter() - started) * 1e3
+            report = TickReport(
+                frame,
+                0,
+                first.action,
+                State.WAITING.value,
+                {},
+                statuses,
+                compute_ms,
+                None,
+                self.estimator.box(now),
+                None,
+                False,
+                self._tensions(),
+            )
+            for subscriber in self.tick_subscribers:
+                subscriber(report)
+
+    def _operate(self, runner: StepRunner, verdict: SafetyVerdict, now: float) -> Command:
+        """This tick's command when no abort is under way: hold or fly the step."""
+        if verdict.action is SafetyAction.HOLD:
+            return Command(hold_setpoints(self._last_setpoints))
+        if self._hold_requested != self.held:
+            self.held = self._hold_requested
+            words = "held by the operator" if self.held else "resumed by the operator"
+            self._emit(Transition(now, runner.step.index, runner.step.action, runner.state, words))
+            if not self.held:
+                command = runner.resume(now, self.estimator)
+                self._flush(runner)
+                return command
+        if self.held:
+            return Command(self._hold_here(now))
+        command = runner.tick(now, self.estimator)
+        self._flush(runner)
+        return command
+
+    def _hold_here(self, now: float) -> dict[str, Setpoint]:
+        """Hold the last setpoints, or where the vehicles are (during a high-level command)."""
+        if self._last_setpoints:
+            return hold_setpoints(self._last_setpoints)
+        held = {}
+        for name in VEHICLES:
+            state = self.estimator.vehicle(name, now)
+            if state is not None:
+                held[name] = Setpoint(vector(state.position), yaw_rad=state.yaw_rad)
+        return held
+
+    def _switch(
+        self, runner: StepRunner, phase_start: float, now: float
+    ) -> tuple[StepRunner, float]:
+        """Replace a drag by rolls or a roll by a drag, from where the box is now."""
+        self._switch_requested = False
+        step = runner.step
+        box = self.estimator.box(now)
+        if box is None or step.action not in ("drag", "roll"):
+            why = "mocap does not see the box" if box is None else f"this is a {step.action} step"
+            words = f"cannot switch between drag and roll: {why}"
+            self._emit(Transition(now, step.index, step.action, runner.state, words, True))
+            return runner, phase_start
+        here = BoxPose(float(box.position[0]), float(box.position[1]), box.yaw_rad)
+        switched = switch_action(self.mission, step, here)
+        words = f"switched to {switched.action} by the operator"
+        self._emit(Transition(now, step.index, step.action, runner.state, words))
+        self._record_phase(runner, phase_start, now, False)
+        self.plan = (*self.plan[: step.index], switched, *self.plan[step.index + 1 :])
+        self.held = self._hold_requested = False
+        return self._start(step.index, now)
+
+    def _note_safety_hold(self, now: float, runner: StepRunner, verdict: SafetyVerdict) -> None:
+        """Tell the operator when stale mocap starts and stops holding the vehicles."""
+        holding = verdict.action is SafetyAction.HOLD
+        if holding == self._safety_hold:
+            return
+        self._safety_hold = holding
+        words = verdict.reason if holding else "mocap fresh again: carrying on"
+        self._emit(
+            Transition(now, runner.step.index, runner.step.action, runner.state, words, holding)
+        )
+
+    def _tensions(self) -> dict[str, float]:
+        tensions = {}
+        for name in VEHICLES:
+            force = self.estimator.cable_force(name)
+            tensions[name] = math.nan if force is None else float(np.linalg.norm(force))
+        return tensions
+
+    def _publish(
+        self,
+        frame: MocapFrame,
+        runner: StepRunner,
+        sent: dict[str, Setpoint],
+        statuses: dict[str, VehicleStatus],
+        compute_ms: float,
+    ) -> None:
+        report = TickReport(
+            frame,
+            runner.step.index,
+            runner.step.action,
+            runner.state.value,
+            sent,
+            statuses,
+            compute_ms,
+            runner.desired_box(),
+            self.estimator.box(frame.time_s),
+            runner.step.contact,
+            runner.state in (State.INITIAL_CONTACT, State.ACTION),
+            self._tensions(),
+            self.held,
+        )
+        for subscriber in self.tick_subscribers:
+            subscriber(report)
 
     def _start(self, index: int, now: float) -> tuple[StepRunner, float]:
         runner = make_runner(self.plan[index], self.flight)

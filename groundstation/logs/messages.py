@@ -30,8 +30,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from groundstation.box import contact_points
-from groundstation.catenary import solve_catenary
+from groundstation.cable_shape import free_cable, pressed_cable
 from groundstation.mission.plan import box_geometry
 from groundstation.types import BOX, VEHICLES
 
@@ -50,7 +49,6 @@ WORLD = "world"
 SCENE_EVERY_TICKS = 4
 STATUS_EVERY_TICKS = 12
 STATIC_EVERY_NS = 5_000_000_000
-CABLE_SAMPLES = 24
 PATH_SAMPLE_S = 0.1
 TENSION_SCALE_N = 0.1
 """Cable tension at which the free cable's colour is halfway from slack blue to taut red."""
@@ -322,7 +320,15 @@ class TelemetryEncoder:
         if tick is not None:
             messages.append(("/station/tick", time_ns, tick))
         if self._ticks % SCENE_EVERY_TICKS == 0:
-            scene = self._scene(time_ns, stamp, poses, box_state, runner_contact, in_contact)
+            scene = self._scene(
+                time_ns,
+                stamp,
+                poses,
+                box_state,
+                runner_contact,
+                in_contact,
+                report.cable_tension_n,
+            )
             if scene is not None:
                 messages.append(("/scene", time_ns, scene))
         self._ticks += 1
@@ -374,6 +380,9 @@ class TelemetryEncoder:
                 "velocity": velocity,
                 "orientation": pose.quaternion_xyzw.tolist(),
             }
+            tension = report.cable_tension_n.get(name, math.nan)
+            if math.isfinite(tension):
+                state["cable_tension"] = float(tension)
             messages.append((f"/{name}/state", time_ns, state))
         if commanded is not None:
             messages.append((f"/{name}/setpoint", time_ns, commanded))
@@ -404,6 +413,7 @@ class TelemetryEncoder:
         box_state: BoxState | None,
         contact: ContactGeometry | None,
         in_contact: bool,
+        tensions: dict[str, float],
     ) -> dict[str, Any] | None:
         entities = []
         box_pose = poses.get(BOX)
@@ -413,7 +423,8 @@ class TelemetryEncoder:
         if VEHICLES[0] in poses and VEHICLES[1] in poses:
             ends = (poses[VEHICLES[0]].position, poses[VEHICLES[1]].position)
             if in_contact:
-                cable = self._pressed_cable(ends, box_pose, box_state, contact)
+                tension = _pressed_tension(tensions)
+                cable = self._pressed_cable(ends, box_pose, box_state, contact, tension)
             else:
                 cable = self._free_cable(ends)
             if cable is not None:
@@ -430,23 +441,11 @@ class TelemetryEncoder:
 
     def _free_cable(self, ends: tuple[np.ndarray, np.ndarray]) -> dict[str, Any]:
         """The hanging catenary, or a straight taut cable when the quads are a cable apart."""
-        first, second = ends
-        if float(np.linalg.norm(second - first)) >= self._cable_length_m:
-            points: np.ndarray | list[np.ndarray] = [first, second]
-            tension, shape = math.inf, "taut"
-        else:
-            solution = solve_catenary(first, second, self._cable_length_m, self._cable_density)
-            points = solution.sample(CABLE_SAMPLES)
-            points[0], points[-1] = first, second
-            tension = max(
-                float(np.linalg.norm(solution.force_on_1)),
-                float(np.linalg.norm(solution.force_on_2)),
-            )
-            shape = "catenary"
-        pairs = {"shape": shape}
-        if math.isfinite(tension):
-            pairs["tension_n"] = f"{tension:.3f}"
-        line = _line_strip(points, _CABLE_THICKNESS_M, _tension_color(tension))
+        shape = free_cable(*ends, self._cable_length_m, self._cable_density)
+        pairs = {"shape": shape.kind}
+        if math.isfinite(shape.tension_n):
+            pairs["tension_n"] = f"{shape.tension_n:.3f}"
+        line = _line_strip(shape.points, _CABLE_THICKNESS_M, _tension_color(shape.tension_n))
         return _entity("cable", _DYNAMIC_LIFETIME, lines=[line], metadata=_metadata(pairs))
 
     def _pressed_cable(
@@ -455,27 +454,26 @@ class TelemetryEncoder:
         box_pose: Pose | None,
         box_state: BoxState | None,
         contact: ContactGeometry | None,
+        tension_n: float,
     ) -> dict[str, Any] | None:
         """Straight legs cf1 → contact 1 → contact 2 → cf2 (None without a box or contact).
 
         The contact points sit on the box's rear edges, turned by its estimated yaw (the
-        heading the contact is placed by), or by its mocap yaw without an estimate.
+        heading the contact is placed by), or by its mocap yaw without an estimate. The
+        estimated tension goes in the metadata when known.
         """
         if contact is None or (box_pose is None and box_state is None):
             return None
         centre = box_state.position if box_pose is None else box_pose.position
         yaw = box_pose.yaw_rad if box_state is None else box_state.yaw_rad
-        try:
-            on_box = contact_points(self._box, contact.height_m)
-        except ValueError:  # a contact above this box: nothing sensible to draw
+        shape = pressed_cable(*ends, self._box, centre, yaw, contact, tension_n)
+        if shape is None:
             return None
-        c, s = math.cos(yaw), math.sin(yaw)
-        turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        points = [ends[0], *(centre + turn @ point for point in on_box), ends[1]]
-        line = _line_strip(points, _CABLE_THICKNESS_M, _CONTACT_COLOR)
-        return _entity(
-            "cable", _DYNAMIC_LIFETIME, lines=[line], metadata=_metadata({"shape": "contact"})
-        )
+        pairs = {"shape": shape.kind}
+        if math.isfinite(shape.tension_n):
+            pairs["tension_n"] = f"{shape.tension_n:.3f}"
+        line = _line_strip(shape.points, _CABLE_THICKNESS_M, _CONTACT_COLOR)
+        return _entity("cable", _DYNAMIC_LIFETIME, lines=[line], metadata=_metadata(pairs))
 
     # --- transitions ---------------------------------------------------------------------
 
@@ -484,7 +482,8 @@ class TelemetryEncoder:
 
         The line reads ``step 2 drag: free → initial_contact: <reason>`` (``start →`` for a
         step's first state, the state alone when it does not change); it is a warning when
-        the station is aborting, information otherwise.
+        the transition is marked as one (a retry, an abort, stale mocap), information
+        otherwise.
         """
         time_ns = log_time_ns(transition.time_s)
         stamp = foxglove_time(time_ns)
@@ -507,7 +506,7 @@ class TelemetryEncoder:
             "state": state,
             "reason": transition.reason,
         }
-        warning = transition.reason.startswith("aborting")
+        warning = transition.warning
         log = {
             "timestamp": stamp,
             "level": LOG_WARNING if warning else LOG_INFO,
@@ -518,6 +517,12 @@ class TelemetryEncoder:
             "line": 0,
         }
         return [("/station/phase", time_ns, phase), ("/log", time_ns, log)]
+
+
+def _pressed_tension(tensions: dict[str, float]) -> float:
+    """The larger estimated tension of the two legs (N), nan when neither is known."""
+    known = [value for value in tensions.values() if math.isfinite(value)]
+    return max(known) if known else math.nan
 
 
 def _box_record(

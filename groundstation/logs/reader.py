@@ -211,6 +211,16 @@ class FlightLog:
             raise LogReadError(f"{self.path}: metadata: {exc}") from None
         return found
 
+    def attachment(self, name: str) -> bytes | None:
+        """The data of the attachment called ``name`` (the mission file is ``mission.yaml``)."""
+        try:
+            for record in self._reader.iter_attachments():
+                if record.name == name:
+                    return bytes(record.data)
+        except (McapError, struct.error) as exc:
+            raise LogReadError(f"{self.path}: attachments: {exc}") from None
+        return None
+
     def _records(
         self,
         topics: Iterable[str] | None,

@@ -412,7 +412,12 @@ def _vehicle_state() -> Schema:
                 "minItems": 4,
                 "maxItems": 4,
             },
+            "cable_tension": _number(
+                "Estimated cable tension at this quad (N), from its thrust and acceleration; "
+                "absent until known"
+            ),
         },
+        optional=("cable_tension",),
     )
 
 

@@ -30,6 +30,8 @@ from groundstation.mission.schema import (
     RollStep,
     Step,
     TakeoffStep,
+    default_drag_contact,
+    default_roll_contact,
 )
 from groundstation.trajectories import Arc, Line, Trajectory, Waypoints
 from groundstation.vehicles import VehicleProfile, get_profile
@@ -238,12 +240,35 @@ def _auto(
     roll_friction = pivot_friction(mission, pose, heading)
     roll_budget = _budget(mission, contact_geometry(mission, spec.roll_contact), roll_friction)
     action, reason = choose_action(drag_budget, roll_budget)
+    target = BoxPose(*spec.target_m, 0.0)
+    contact = spec.drag_contact if action == "drag" else spec.roll_contact
+    return _toward(mission, index, spec, pose, target, action, contact, spec.duration_s, reason)
+
+
+def _toward(
+    mission: Mission,
+    index: int,
+    spec: Step,
+    pose: BoxPose,
+    target: BoxPose,
+    action: str,
+    contact: ContactSpec,
+    duration_s: float,
+    reason: str,
+) -> PlannedStep:
+    """A drag along the straight line to ``target``, or as many rolls as cover the distance."""
     if action == "drag":
-        line = LineSpec(type="line", end_m=spec.target_m, duration_s=spec.duration_s)
-        return _drag(mission, index, spec, pose, line, spec.drag_contact, friction, reason)
+        line = LineSpec(
+            type="line",
+            start_m=(pose.x_m, pose.y_m),
+            end_m=(target.x_m, target.y_m),
+            duration_s=duration_s,
+        )
+        friction = mission.surface.friction_at(pose.x_m, pose.y_m)
+        return _drag(mission, index, spec, pose, line, contact, friction, reason)
+    heading = math.atan2(target.y_m - pose.y_m, target.x_m - pose.x_m)
     _, length, height = mission.box.size_m
-    distance = pose.distance_to(BoxPose(*spec.target_m, 0.0))
-    faces = max(1, round(distance / ((length + height) / 2.0)))
+    faces = max(1, round(pose.distance_to(target) / ((length + height) / 2.0)))
     return _roll(
         mission,
         index,
@@ -251,10 +276,33 @@ def _auto(
         pose,
         heading,
         faces * QUARTER_TURN,
-        spec.duration_s / faces,
-        spec.roll_contact,
+        duration_s / faces,
+        contact,
         reason,
     )
+
+
+def switch_action(mission: Mission, step: PlannedStep, box: BoxPose) -> PlannedStep:
+    """The same box step done the other way: a drag becomes rolls, a roll a drag.
+
+    The box goes from where it is now (``box``) to where the step was to leave it, by the
+    other action with that action's default contact (an ``auto`` step's own contacts), in
+    the step's nominal time. For the operator's "switch" control.
+
+    Raises:
+        ValueError: the step is not a drag or a roll.
+    """
+    if step.action not in ("drag", "roll"):
+        raise ValueError(f"step {step.index + 1} is a {step.action}, not a drag or a roll")
+    action = "roll" if step.action == "drag" else "drag"
+    spec = step.spec
+    if isinstance(spec, AutoStep):
+        contact = spec.roll_contact if action == "roll" else spec.drag_contact
+    else:
+        contact = default_roll_contact() if action == "roll" else default_drag_contact()
+    reason = f"switched from {step.action} by the operator"
+    duration = max(step.duration_s, 1.0)
+    return _toward(mission, step.index, spec, box, step.box_end, action, contact, duration, reason)
 
 
 def roll_face_starts(

@@ -234,11 +234,11 @@ class ContactSpec(_Model):
     leg_length_m: Positive | None = None
 
 
-def _drag_contact() -> ContactSpec:
+def default_drag_contact() -> ContactSpec:
     return ContactSpec(height_m=0.05)
 
 
-def _roll_contact() -> ContactSpec:
+def default_roll_contact() -> ContactSpec:
     return ContactSpec(height_m=0.12)
 
 
@@ -317,7 +317,7 @@ class DragStep(_Model):
 
     action: Literal["drag"]
     path: BoxPathSpec
-    contact: ContactSpec = Field(default_factory=_drag_contact)
+    contact: ContactSpec = Field(default_factory=default_drag_contact)
     max_retries: Annotated[int, Field(ge=0, le=10)] = 2
 
 
@@ -329,7 +329,7 @@ class RollStep(_Model):
     angle_rad: Annotated[Angle, Field(gt=0.0)] | None = None
     heading_rad: Angle | None = None
     duration_per_face_s: Positive = 4.0
-    contact: ContactSpec = Field(default_factory=_roll_contact)
+    contact: ContactSpec = Field(default_factory=default_roll_contact)
     max_retries: Annotated[int, Field(ge=0, le=10)] = 2
 
     @model_validator(mode="after")
@@ -350,8 +350,8 @@ class AutoStep(_Model):
     action: Literal["auto"]
     target_m: Vec2
     duration_s: Positive
-    drag_contact: ContactSpec = Field(default_factory=_drag_contact)
-    roll_contact: ContactSpec = Field(default_factory=_roll_contact)
+    drag_contact: ContactSpec = Field(default_factory=default_drag_contact)
+    roll_contact: ContactSpec = Field(default_factory=default_roll_contact)
     max_retries: Annotated[int, Field(ge=0, le=10)] = 2
 
 

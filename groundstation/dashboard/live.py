@@ -1,0 +1,199 @@
+"""The dashboard of a live flight: watch the station and command it from the browser.
+
+Threads: the station's tick and transition callbacks (on the asyncio loop) only store the
+latest report and queue transitions — a few microseconds, so the tick never waits on the
+browser. A dashboard thread draws the latest report at :data:`RENDER_HZ` (scene, panels,
+plots, notifications). Button clicks arrive on viser's threads and are handed to the asyncio
+loop with ``call_soon_threadsafe``, where the station takes them at its next tick.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import queue
+import threading
+import time
+from collections.abc import Callable
+
+import viser
+
+from groundstation.dashboard.model import frame_of_report, overview_of
+from groundstation.dashboard.panels import LogLine, LogPanel, StatusPanel
+from groundstation.dashboard.plots import PlotHistory, Plots, sample_of
+from groundstation.dashboard.scene import Scene
+from groundstation.mission.schema import Mission
+from groundstation.state_machine import State, Transition
+from groundstation.station import FlightResult, Station, TickReport
+
+RENDER_HZ = 30.0
+PLOT_EVERY = 5
+"""Redraw the plots every this many scene frames (6 Hz)."""
+NOTIFY_S = 8.0
+BOX_ACTIONS = ("drag", "roll")
+
+
+class LiveDashboard:
+    """Shows one station's flight on a viser server and gives the operator its controls.
+
+    Args:
+        server: a started viser server (see :func:`~.server.start_server`).
+        station: the station to show and command; subscribe before it runs.
+        mission: its mission.
+    """
+
+    def __init__(self, server: viser.ViserServer, station: Station, mission: Mission) -> None:
+        self._server = server
+        self._station = station
+        self._mission = mission
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._latest: TickReport | None = None
+        self._transitions: queue.SimpleQueue[Transition] = queue.SimpleQueue()
+        self._finished: FlightResult | None = None
+        self._stop = threading.Event()
+        self.frames_drawn = 0
+        """How many frames the dashboard thread has drawn (for tests and benchmarks)."""
+        self.render_ms: list[float] = []
+        """Time to draw each frame (ms), newest last (bounded)."""
+
+        overview = overview_of(mission, station.plan)
+        gui = server.gui
+        self._history = PlotHistory()
+        self.scene = Scene(server, overview)
+        with gui.add_folder("Controls"):
+            self._start = gui.add_button(
+                "Start", color="green", icon=viser.Icon.PLANE_DEPARTURE, hint="Take off and fly"
+            )
+            self._hold = gui.add_button("Hold", icon=viser.Icon.PLAYER_PAUSE)
+            self._land = gui.add_button("Land", color="yellow", icon=viser.Icon.PLANE_ARRIVAL)
+            self._switch = gui.add_button(
+                "Switch drag/roll", icon=viser.Icon.ARROWS_EXCHANGE, hint="Current box step"
+            )
+            self._estop = gui.add_button(
+                "EMERGENCY STOP", color="red", icon=viser.Icon.ALERT_OCTAGON, hint="Escape key"
+            )
+        self._status = StatusPanel(gui, overview, "live")
+        with gui.add_folder("Plots"):
+            self._plots = Plots(gui)
+        self._log = LogPanel(gui)
+        self._escape = gui.add_command(
+            "Emergency stop", hotkey="escape", description="Motors off now"
+        )
+        self._start.on_click(lambda _: self._command(station.request_start, "start requested"))
+        self._hold.on_click(lambda _: self._toggle_hold())
+        self._land.on_click(
+            lambda _: self._command(
+                lambda: station.request_stop("land requested from the dashboard"),
+                "landing requested",
+            )
+        )
+        self._switch.on_click(lambda _: self._command(station.request_switch, "switch requested"))
+        self._estop.on_click(lambda _: self._emergency_stop())
+        self._escape.on_trigger(lambda _: self._emergency_stop())
+        station.tick_subscribers.append(self._on_tick)
+        station.transition_subscribers.append(self._on_transition)
+        self._thread = threading.Thread(target=self._draw_loop, name="dashboard", daemon=True)
+
+    # --- wiring --------------------------------------------------------------------------
+
+    def start(self, loop: asyncio.AbstractEventLoop) -> None:
+        """Start drawing; controls are handed to ``loop`` (the station's)."""
+        self._loop = loop
+        self._thread.start()
+
+    def finish(self, result: FlightResult) -> None:
+        """The flight is over: show how it ended and disable the controls."""
+        self._finished = result
+
+    def close(self) -> None:
+        """Stop drawing (the server is stopped by its owner)."""
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=2.0)
+
+    def _on_tick(self, report: TickReport) -> None:
+        self._latest = report
+
+    def _on_transition(self, transition: Transition) -> None:
+        self._transitions.put(transition)
+
+    # --- controls (viser threads) --------------------------------------------------------
+
+    def _command(self, request: Callable[[], None], words: str) -> None:
+        if self._loop is None or self._loop.is_closed() or self._finished is not None:
+            self._notify("Not flying", "the flight is over", "gray")
+            return
+        self._loop.call_soon_threadsafe(request)
+        self._notify("Operator", words, "blue")
+
+    def _toggle_hold(self) -> None:
+        hold = not self._station.held
+        self._command(lambda: self._station.request_hold(hold), "hold" if hold else "resume")
+
+    def _emergency_stop(self) -> None:
+        self._command(self._station.request_emergency_stop, "EMERGENCY STOP: motors off")
+
+    def _notify(self, title: str, body: str, color: str) -> None:
+        for client in self._server.get_clients().values():
+            client.add_notification(
+                title, body, color=color, auto_close_seconds=NOTIFY_S, with_close_button=True
+            )
+
+    # --- drawing (dashboard thread) ------------------------------------------------------
+
+    def _draw_loop(self) -> None:
+        period = 1.0 / RENDER_HZ
+        drawn: tuple[TickReport | None, bool] = (None, False)
+        next_at = time.perf_counter()
+        while not self._stop.is_set():
+            self._drain_transitions()
+            report = self._latest
+            if report is not None and (report, self._finished is not None) != drawn:
+                drawn = (report, self._finished is not None)
+                started = time.perf_counter()
+                self._draw(report)
+                self.render_ms.append((time.perf_counter() - started) * 1e3)
+                del self.render_ms[:-1000]
+                self.frames_drawn += 1
+            next_at += period
+            self._stop.wait(max(next_at - time.perf_counter(), 0.0))
+            next_at = max(next_at, time.perf_counter() - period)
+
+    def _draw(self, report: TickReport) -> None:
+        frame = frame_of_report(report, self._mission)
+        self._update_controls(report)
+        self.scene.show(frame)
+        self._status.show(frame)
+        self._history.add(sample_of(frame))
+        if self.frames_drawn % PLOT_EVERY == 0:
+            self._plots.show(self._history, frame.time_s)
+
+    def _drain_transitions(self) -> None:
+        while True:
+            try:
+                t = self._transitions.get_nowait()
+            except queue.Empty:
+                return
+            words = f"step {t.step + 1} {t.action}: {t.state.value}: {t.reason}"
+            self._log.add(LogLine(t.time_s, words, t.warning))
+            self._status.note_reason(t.reason)
+            if t.warning:
+                self._notify("Warning", words, "red")
+
+    def _update_controls(self, report: TickReport) -> None:
+        over = self._finished is not None
+        waiting = report.state == State.WAITING.value
+        _set(self._start, "disabled", over or not waiting)
+        _set(self._hold, "label", "Resume" if report.held else "Hold")
+        _set(self._hold, "disabled", over or waiting)
+        _set(self._land, "disabled", over)
+        _set(self._switch, "disabled", over or waiting or report.action not in BOX_ACTIONS)
+        _set(self._estop, "disabled", over)
+        if self._finished is not None:
+            result = self._finished
+            self._status.note_reason(f"flight over — {result.outcome.value}: {result.reason}")
+
+
+def _set(handle: object, name: str, value: object) -> None:
+    """Set a widget property only when it changes (each set is a message to every browser)."""
+    if getattr(handle, name) != value:
+        setattr(handle, name, value)

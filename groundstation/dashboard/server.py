@@ -1,0 +1,94 @@
+"""Starting and stopping the dashboard's web server (viser) safely.
+
+viser binds every interface by default, moves silently to the next port when one is busy,
+and offers a share button that tunnels the page to a public relay. None of that is right for
+a page that commands vehicles: we bind where asked (loopback by default), refuse a busy port
+with an error naming it, and hide the share button. viser's own banner is not printed; the
+CLI prints the address.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import ipaddress
+import socket
+
+import viser
+
+DEFAULT_HOST = "127.0.0.1"
+DEFAULT_PORT = 8080
+
+
+class DashboardError(Exception):
+    """The dashboard cannot be served; the message says why, in one line."""
+
+
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` is only reachable from this machine."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def exposure_warning(host: str, power: str = "command the vehicles") -> str | None:
+    """The warning to print when the dashboard is reachable from a network, else None."""
+    if is_loopback(host):
+        return None
+    return (
+        f"warning: the dashboard listens on {host}: anyone who can reach this machine on that "
+        f"network can {power}"
+    )
+
+
+def url_of(host: str, port: int) -> str:
+    """The dashboard's address for people (any-address shown as this machine)."""
+    if host in ("0.0.0.0", "::", ""):
+        host = "127.0.0.1"
+    return f"http://[{host}]:{port}" if ":" in host else f"http://{host}:{port}"
+
+
+def _check_free(host: str, port: int) -> None:
+    """Raise :class:`DashboardError` if ``host:port`` cannot be bound now."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as probe:
+        # As the web server will bind: a port in TIME_WAIT is free to take.
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind((host, port))
+        except OSError as exc:
+            if exc.errno in (98, 48, 10048):  # EADDRINUSE on Linux, macOS, Windows
+                raise DashboardError(
+                    f"dashboard port {port} on {host} is busy (another dashboard?); "
+                    "choose one with --dashboard-port"
+                ) from None
+            raise DashboardError(f"cannot listen on {host}:{port}: {exc.strerror}") from None
+
+
+def start_server(host: str = DEFAULT_HOST, port: int = DEFAULT_PORT) -> viser.ViserServer:
+    """A viser server bound exactly to ``host:port``, share button hidden.
+
+    Raises:
+        DashboardError: the port is busy or the address cannot be bound.
+    """
+    if not 0 < port < 65536:
+        raise DashboardError(f"dashboard port {port} is not a TCP port (1–65535)")
+    _check_free(host, port)
+    with contextlib.redirect_stdout(io.StringIO()):
+        server = viser.ViserServer(host=host, port=port, verbose=False)
+    if server.get_port() != port:  # taken between the check and the bind: viser moved on
+        stop_server(server)
+        raise DashboardError(f"dashboard port {port} on {host} is busy; choose another")
+    server.gui.configure_theme(
+        show_share_button=False, show_logo=False, control_width="large", dark_mode=False
+    )
+    return server
+
+
+def stop_server(server: viser.ViserServer) -> None:
+    """Stop serving and free the port (quietly)."""
+    with contextlib.redirect_stdout(io.StringIO()):
+        server.stop()
