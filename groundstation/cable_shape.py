@@ -17,6 +17,8 @@ from groundstation.box import BoxGeometry, ContactGeometry, contact_points
 from groundstation.catenary import solve_catenary
 
 CABLE_SAMPLES = 24
+FLOOR_Z_M = 0.003
+"""A cable on the floor is drawn this high, just above the floor's surface."""
 
 CableKind = Literal["catenary", "taut", "contact"]
 
@@ -45,12 +47,21 @@ _NO_CONTACTS = np.zeros((0, 3))
 def free_cable(
     first: np.ndarray, second: np.ndarray, length_m: float, density_kg_m: float
 ) -> CableShape:
-    """The hanging catenary between two ends, or a straight taut cable a length apart."""
+    """The hanging catenary between two ends, or a straight taut cable a length apart.
+
+    The tension is the catenary's (the cable's own weight, N); with part of the cable on the
+    floor the real one is lower.
+    """
     if float(np.linalg.norm(second - first)) >= length_m:
         return CableShape(np.array([first, second]), "taut", math.inf, _NO_CONTACTS)
     solution = solve_catenary(first, second, length_m, density_kg_m)
+    if math.isinf(solution.parameter):  # straight to the solver's 1e-9 L (rounding): taut
+        return CableShape(np.array([first, second]), "taut", math.inf, _NO_CONTACTS)
     points = solution.sample(CABLE_SAMPLES)
     points[0], points[-1] = first, second
+    # Where the hanging curve would pass below the floor (quads standing or low), the real
+    # cable lies on the floor: draw it there.
+    points[:, 2] = np.maximum(points[:, 2], FLOOR_Z_M)
     tension = max(
         float(np.linalg.norm(solution.force_on_1)), float(np.linalg.norm(solution.force_on_2))
     )

@@ -266,6 +266,8 @@ class Station:
             statuses = self.fleet.status()
             thrusts = {name: status.thrust_n for name, status in statuses.items()}
             self.estimator.update(now, frame.poses, thrusts)
+            self.fleet.forward_mocap(frame)  # onboard estimators converge before take-off
+            self._hold_requested = self._switch_requested = False  # nothing to hold or switch
             if self._stop_reason is not None or self._estop:
                 self._stop_reason = self._stop_reason or "emergency stop before take-off"
                 self.waiting = False

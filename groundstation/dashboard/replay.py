@@ -52,7 +52,14 @@ WARNING_LEVEL = 3
 _FRESH_S = {"status": 0.5, "/scene": 0.3}
 """How old a message may be and still be shown; per-tick topics 0.1 s."""
 _TICK_FRESH_S = 0.1
-_PLOT_TOPICS = ("/box/state", "/box/desired", "/tf", "/cf1/state", "/cf2/state")
+_PLOT_TOPICS = (
+    "/box/state",
+    "/box/desired",
+    "/tf",
+    "/cf1/state",
+    "/cf2/state",
+    "/station/tick",
+)
 
 
 class ReplayError(Exception):
@@ -207,7 +214,8 @@ class ReplayModel:
         next_s = -math.inf
         for message in self.log.messages(_PLOT_TOPICS):
             latest[message.topic] = message
-            if message.topic == "/tf" and message.time_s >= next_s:
+            # /station/tick is a tick's last message: the row has the whole tick.
+            if message.topic == "/station/tick" and message.time_s >= next_s:
                 history.add(sample_of(frame_of_messages(latest, message.time_s)))
                 next_s = message.time_s + SAMPLE_PERIOD_S
         return history
@@ -252,6 +260,8 @@ class ReplayDashboard:
         self.playing = False
         self.speed = 1.0
         self.frames_drawn = 0
+        self.shown: DashboardFrame | None = None
+        """The frame last drawn (safe to read from other threads; the model is not)."""
         gui = server.gui
         self.scene = Scene(server, model.overview)
         with gui.add_folder("Replay"):
@@ -358,6 +368,7 @@ class ReplayDashboard:
             self._log.show(self.model.lines_near(frame.time_s), frame.time_s)
         self._slider.value = round(min(max(frame.time_s, self.model.start_s), self.model.end_s), 2)
         self.frames_drawn += 1
+        self.shown = frame
 
 
 def _reason_at(model: ReplayModel, time_s: float) -> str:

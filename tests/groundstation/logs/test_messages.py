@@ -80,6 +80,7 @@ def _report(
     statuses: dict[str, VehicleStatus] | None = None,
     desired: tuple[np.ndarray, float] | None = None,
     compute_ms: float = 0.3,
+    tensions: dict[str, float] | None = None,
 ) -> TickReport:
     """A tick at frame ``index`` of a 120 Hz mocap: all bodies seen unless ``poses`` says."""
     if poses is None:
@@ -97,6 +98,7 @@ def _report(
         box=None,
         contact=None,
         in_contact=False,
+        cable_tension_n={"cf1": math.nan, "cf2": math.nan} if tensions is None else tensions,
     )
 
 
@@ -386,6 +388,14 @@ def test_box_state_and_quad_messages(validators: Validators) -> None:
     assert tick["missed"] is False
 
 
+def test_estimated_cable_tension_is_logged_only_when_known(validators: Validators) -> None:
+    report = _report(tensions={"cf1": 0.42, "cf2": math.nan})
+    messages = _encoder().tick(report, None, None, False)
+    check(messages, validators)
+    assert _by_topic(messages, "/cf1/state")[0]["cable_tension"] == 0.42
+    assert "cable_tension" not in _by_topic(messages, "/cf2/state")[0]
+
+
 def test_quad_velocity_is_zero_without_a_setpoint() -> None:
     messages = _encoder().tick(_report(), None, None, False)
     assert {topic for topic, _, _ in messages} >= {"/cf1/state", "/cf2/state"}
@@ -552,7 +562,7 @@ def test_transitions_become_a_phase_and_a_log_line(validators: Validators) -> No
     transitions = [
         Transition(3.5, 1, "drag", State.FREE, "approaching the box for drag"),
         Transition(6.25, 1, "drag", State.INITIAL_CONTACT, "closing in on the rear face"),
-        Transition(9.0, 1, "drag", State.INITIAL_CONTACT, "aborting: mocap lost"),
+        Transition(9.0, 1, "drag", State.INITIAL_CONTACT, "aborting: mocap lost", warning=True),
     ]
     messages = [m for t in transitions for m in encoder.transition(t)]
     check(messages, validators)

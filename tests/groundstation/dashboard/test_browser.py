@@ -1,0 +1,240 @@
+"""The dashboard in a real browser: headless Chromium driven by Playwright.
+
+Live: a simulated flight in real time, served by the live dashboard in this process; the test
+clicks and presses keys in the page and checks what the station and the simulator did.
+Replay: a recorded flight served by the replay dashboard; the test moves the timeline.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+from playwright import sync_api
+
+from groundstation.dashboard.replay import ReplayDashboard, ReplayModel
+from groundstation.dashboard.server import start_server, stop_server
+from groundstation.logs.reader import FlightLog
+from groundstation.station import Outcome
+from tests.groundstation.dashboard.browser_support import (
+    CHROMIUM_FLAGS,
+    MISSIONS,
+    VIEWPORT,
+    LiveFlight,
+    changed_pixels,
+    chromium_path,
+    free_port,
+    wait_until,
+)
+
+pytestmark = pytest.mark.slow
+
+CONNECT_S = 30.0
+ON_FLOOR_M = 0.05
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Any]:
+    executable = chromium_path()
+    with sync_api.sync_playwright() as playwright:
+        browser = playwright.chromium.launch(
+            executable_path=executable, headless=True, args=CHROMIUM_FLAGS
+        )
+        yield browser
+        browser.close()
+
+
+@pytest.fixture
+def page(browser: Any) -> Iterator[Any]:
+    context = browser.new_context(viewport=VIEWPORT)
+    page = context.new_page()
+    page.requests = []
+    page.on("request", lambda request: page.requests.append(request.url))
+    yield page
+    context.close()
+
+
+def _open(page: Any, url: str, text: str) -> None:
+    """Load the dashboard and wait until its panel shows ``text``."""
+    page.goto(url)
+    page.get_by_text(text).first.wait_for(timeout=CONNECT_S * 1000)
+    _close_toasts(page)
+
+
+def _close_toasts(page: Any) -> None:
+    """Close Chromium's 'software WebGL' notice so it does not cover the scene."""
+    for button in page.locator(".mantine-Notification-closeButton").all():
+        button.click()
+    page.wait_for_timeout(300)
+
+
+def _scene_shot(page: Any) -> bytes:
+    """A screenshot of the 3D view only (left of the control panel)."""
+    page.wait_for_timeout(700)  # let the client apply and draw the last updates
+    return page.screenshot(clip={"x": 0, "y": 0, "width": 950, "height": VIEWPORT["height"]})
+
+
+# --- live ------------------------------------------------------------------------------------
+
+
+def test_page_loads_offline_and_the_scene_holds_quads_box_and_cable(page: Any) -> None:
+    flight = LiveFlight("hover", wait_for_start=True)
+    try:
+        _open(page, flight.url, "waiting")
+        origin = f"http://127.0.0.1:{flight.port}/"
+        external = [url for url in page.requests if not url.startswith((origin, "blob:", "data:"))]
+        assert external == [], f"the page fetched from outside: {external}"
+        # Freeze the picture, then hide one object at a time: each must have been drawn.
+        flight.dashboard.close()
+        scene = flight.dashboard.scene
+        baseline = _scene_shot(page)
+        assert changed_pixels(baseline, _scene_shot(page)) < 20, "the frozen scene still moves"
+        for name, handle in (
+            ("cf1", scene.quads["cf1"]),
+            ("cf2", scene.quads["cf2"]),
+            ("box", scene.box),
+            ("cable", scene.cable),
+        ):
+            handle.visible = False
+            hidden = _scene_shot(page)
+            handle.visible = True
+            assert changed_pixels(baseline, hidden) > 30, f"{name} is not drawn in the browser"
+    finally:
+        flight.close()
+
+
+def test_start_button_takes_off(page: Any) -> None:
+    flight = LiveFlight("hover", wait_for_start=True)
+    try:
+        _open(page, flight.url, "waiting")
+        assert max(flight.heights()) < ON_FLOOR_M
+        page.get_by_role("button", name="Start").click()
+        wait_until(lambda: min(flight.heights()) > 0.3, 15.0, "both quads to climb")
+        assert flight.states[0] == "waiting"
+        assert "taking_off" in flight.states
+    finally:
+        flight.close()
+
+
+def test_land_button_lands_the_vehicles(page: Any) -> None:
+    flight = LiveFlight("hover", wait_for_start=False)
+    try:
+        _open(page, flight.url, "hover")
+        wait_until(lambda: min(flight.heights()) > 0.3, 20.0, "the take-off")
+        page.get_by_role("button", name="Land").click()
+        result = flight.join(30.0)
+        assert result.outcome is Outcome.INTERRUPTED
+        assert "dashboard" in result.reason
+        assert max(flight.heights()) < ON_FLOOR_M
+        assert "hover" not in flight.states[-1]
+    finally:
+        flight.close()
+
+
+def test_escape_key_is_the_emergency_stop(page: Any) -> None:
+    flight = LiveFlight("hover", wait_for_start=False)
+    try:
+        _open(page, flight.url, "hover")
+        wait_until(lambda: min(flight.heights()) > 0.3, 20.0, "the take-off")
+        page.mouse.click(400, 450)  # focus the page, not a widget
+        page.keyboard.press("Escape")
+        result = flight.join(30.0)
+        assert result.outcome is Outcome.ABORTED
+        assert "emergency stop" in result.reason
+        statuses = flight.backend.fleet.status()
+        assert not any(status.flying for status in statuses.values())
+    finally:
+        flight.close()
+
+
+# --- replay ----------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def hover_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("replay") / "hover.mcap"
+    # In a process of its own: Playwright's sync API keeps an event loop in this thread.
+    flown = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "groundstation.cli",
+            "fly",
+            str(MISSIONS / "hover.yaml"),
+            "--headless",
+            "--speed",
+            "max",
+            "--quiet",
+            "--log",
+            str(path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert flown.returncode == 0, flown.stderr
+    return path
+
+
+def test_replay_slider_and_keys_move_the_scene(page: Any, hover_log: Path) -> None:
+    port = free_port()
+    server = start_server("127.0.0.1", port)
+    with FlightLog(hover_log) as log:
+        dashboard = ReplayDashboard(server, ReplayModel(log))
+        player = threading.Thread(target=dashboard.run, daemon=True)
+        player.start()
+        try:
+            _open(page, f"http://127.0.0.1:{port}/", "replay")
+            model = dashboard.model
+            wait_until(lambda: dashboard.shown is not None, 5.0, "the first frame")
+
+            def shown_time() -> float:
+                return dashboard.shown.time_s  # type: ignore[union-attr]
+
+            assert shown_time() == pytest.approx(model.start_s, abs=0.02)
+            start_heights = [float(q.position[2]) for q in dashboard.shown.quads.values()]
+            before = _scene_shot(page)
+
+            # Click the slider's track at 60 %: the replay jumps there, the quads are in the air.
+            track = page.get_by_role("slider").first.locator("xpath=..")
+            box = track.bounding_box()
+            page.mouse.click(box["x"] + 0.6 * box["width"], box["y"] + box["height"] / 2)
+            wanted = model.start_s + 0.6 * (model.end_s - model.start_s)
+            span = model.end_s - model.start_s
+            wait_until(lambda: abs(shown_time() - wanted) < 0.1 * span, 5.0, "the seek")
+            page.wait_for_timeout(300)
+            shown = dashboard.shown
+            assert (
+                min(float(q.position[2]) for q in shown.quads.values()) > max(start_heights) + 0.2
+            )
+            for name, quad in shown.quads.items():
+                drawn = dashboard.scene.quads[name].position
+                assert drawn == pytest.approx(tuple(quad.position), abs=1e-6)
+            assert changed_pixels(before, _scene_shot(page)) > 100
+
+            # Arrow keys step by 0.1 s; Space plays.
+            page.mouse.click(400, 450)
+            at = shown_time()
+            page.keyboard.press("ArrowRight")
+            wait_until(lambda: abs(shown_time() - (at + 0.1)) < 0.011, 5.0, "a step forward")
+            page.keyboard.press("ArrowLeft")
+            wait_until(lambda: abs(shown_time() - at) < 0.011, 5.0, "a step back")
+            page.keyboard.press("Space")
+            wait_until(lambda: dashboard.playing, 5.0, "play")
+            page.wait_for_timeout(1500)
+            page.keyboard.press("Space")
+            wait_until(lambda: not dashboard.playing, 5.0, "pause")
+            page.wait_for_timeout(200)
+            assert 0.8 < shown_time() - at < 4.0
+            # Nothing in a replay commands vehicles.
+            for label in ("Land", "Start", "EMERGENCY STOP", "Hold"):
+                assert page.get_by_role("button", name=label).count() == 0
+        finally:
+            dashboard.stop()
+            player.join(5.0)
+            stop_server(server)
