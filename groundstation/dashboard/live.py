@@ -26,8 +26,8 @@ from groundstation.state_machine import State, Transition
 from groundstation.station import FlightResult, Station, TickReport
 
 RENDER_HZ = 30.0
-PLOT_EVERY = 5
-"""Redraw the plots every this many scene frames (6 Hz)."""
+PLOT_EVERY = 15
+"""Redraw the plots every this many scene frames (2 Hz)."""
 NOTIFY_S = 8.0
 BOX_ACTIONS = ("drag", "roll")
 

@@ -18,6 +18,8 @@ from groundstation.dashboard.model import DashboardFrame, Overview
 from groundstation.types import VEHICLES
 
 TRAIL_S = 3.0
+TRAIL_EVERY = 3
+"""Redraw the trails every this many frames (10 Hz at 30 frames a second)."""
 TENSION_SCALE_N = 0.1
 """Tension at which the cable's colour is halfway from slack blue to taut red."""
 
@@ -65,12 +67,9 @@ def polyline_segments(points: np.ndarray) -> np.ndarray:
     return np.stack((points[:-1], points[1:]), axis=1)
 
 
-def _set_segments(
-    handle: viser.LineSegmentsHandle, segments: np.ndarray, rgb: tuple[int, int, int]
-) -> None:
-    """New segments, all one colour (viser wants a colour per segment end)."""
-    handle.colors = np.broadcast_to(np.array(rgb, dtype=np.uint8), segments.shape).copy()
-    handle.points = segments.astype(np.float32)
+def _colors(rgb: tuple[int, int, int], shape: tuple[int, ...]) -> np.ndarray:
+    """One colour for every segment end (viser wants them per end)."""
+    return np.broadcast_to(np.array(rgb, dtype=np.uint8), shape).copy()
 
 
 class Scene:
@@ -87,6 +86,9 @@ class Scene:
         self._trails: dict[str, deque[tuple[float, np.ndarray]]] = {
             name: deque() for name in (*VEHICLES, "box")
         }
+        self._shown = 0
+        self._visibility: dict[str, bool] = {}
+        self._cable_look: tuple[int, tuple[int, int, int]] | None = None
         scene = server.scene
         self._add_floor(scene, overview)
         self._add_camera(server, overview)
@@ -107,13 +109,13 @@ class Scene:
         self.labels = {}
         for name in VEHICLES:
             frame = scene.add_frame(f"/{name}", axes_length=0.12, axes_radius=0.006, visible=False)
-            scene.add_box(f"/{name}/body", color=_QUAD_COLORS[name], dimensions=(0.1, 0.1, 0.025))
+            scene.add_box(f"/{name}/body", color=_QUAD_COLORS[name], dimensions=(0.12, 0.12, 0.03))
             self.labels[name] = scene.add_label(
                 f"/{name}/label", name, position=(0.0, 0.0, 0.08), anchor="bottom-center"
             )
             self.quads[name] = frame
         self.cable = scene.add_line_segments(
-            "/cable", _HIDDEN, (150, 150, 150), thickness=0.008, visible=False
+            "/cable", _HIDDEN, (150, 150, 150), thickness=0.012, visible=False
         )
         self.contacts = scene.add_point_cloud(
             "/contacts",
@@ -142,7 +144,7 @@ class Scene:
         centre = np.mean(np.concatenate([p for p in points if len(p)]), axis=0)
         centre[2] = 0.2
         server.initial_camera.look_at = tuple(centre)
-        server.initial_camera.position = tuple(centre + np.array([-1.6, -2.0, 1.6]))
+        server.initial_camera.position = tuple(centre + np.array([-1.1, -1.7, 1.3]))
         server.initial_camera.up = (0.0, 0.0, 1.0)
 
     @staticmethod
@@ -161,14 +163,14 @@ class Scene:
             zlow, zhigh = np.array(zone.min_m), np.array(zone.max_m)
             zsize, zcentre = zhigh - zlow, (zlow + zhigh) / 2.0
             scene.add_box(
-                f"/floor/zone{number}",
+                f"/zones/{number}",
                 color=friction_rgb(zone.friction),
                 dimensions=(float(zsize[0]), float(zsize[1]), 0.002),
                 position=(float(zcentre[0]), float(zcentre[1]), 0.0005),
                 cast_shadow=False,
             )
             scene.add_label(
-                f"/floor/zone{number}/label",
+                f"/zones/{number}/label",
                 f"{zone.name}: μ {zone.friction:g}",
                 position=(float(zcentre[0]), float(zcentre[1]), 0.01),
             )
@@ -205,43 +207,58 @@ class Scene:
             trail.clear()
 
     def show(self, frame: DashboardFrame) -> None:
-        """Move everything to one frame."""
+        """Move everything to one frame.
+
+        Every property set is a message to each browser, so only what changed is set, and
+        the trails are redrawn every :data:`TRAIL_EVERY` frames.
+        """
+        self._shown += 1
         with self._server.atomic():
             for name in VEHICLES:
                 quad = frame.quads.get(name)
                 handle = self.quads[name]
-                handle.visible = quad is not None
+                self._visible(handle, quad is not None)
                 if quad is not None:
                     handle.position = tuple(quad.position)
                     handle.wxyz = wxyz(quad.quaternion_xyzw)
                     self._trail(name, frame.time_s, quad.position)
-            if frame.box_position is not None and frame.box_quaternion_xyzw is not None:
-                self.box.position = tuple(frame.box_position)
-                self.box.wxyz = wxyz(frame.box_quaternion_xyzw)
-                self.box.visible = True
-                self._trail("box", frame.time_s, frame.box_position)
-            else:
-                self.box.visible = False
+            box_seen = frame.box_position is not None and frame.box_quaternion_xyzw is not None
+            self._visible(self.box, box_seen)
+            if box_seen:
+                self.box.position = tuple(frame.box_position)  # type: ignore[arg-type]
+                self.box.wxyz = wxyz(frame.box_quaternion_xyzw)  # type: ignore[arg-type]
+                self._trail("box", frame.time_s, frame.box_position)  # type: ignore[arg-type]
+            self._visible(self.ghost, frame.desired is not None)
             if frame.desired is not None:
                 position, yaw = frame.desired
                 self.ghost.position = tuple(position)
                 self.ghost.wxyz = (math.cos(yaw / 2.0), 0.0, 0.0, math.sin(yaw / 2.0))
-            self.ghost.visible = frame.desired is not None
             cable = frame.cable
-            self.cable.visible = cable is not None
+            self._visible(self.cable, cable is not None)
             if cable is not None:
-                _set_segments(
-                    self.cable, polyline_segments(cable.points), tension_rgb(cable.tension_n)
-                )
-                if len(cable.contacts):
-                    self.contacts.points = cable.contacts
-            self.contacts.visible = cable is not None and len(cable.contacts) > 0
-            for name, trail in self._trails.items():
-                handle = self.trails[name]
-                handle.visible = len(trail) >= 2
-                if len(trail) >= 2:
-                    points = polyline_segments(np.array([p for _, p in trail]))
-                    _set_segments(handle, points, _TRAIL_COLORS[name])
+                segments = polyline_segments(cable.points)
+                rgb = tension_rgb(cable.tension_n)
+                if (len(segments), rgb) != self._cable_look:
+                    self._cable_look = (len(segments), rgb)
+                    self.cable.colors = _colors(rgb, segments.shape)
+                self.cable.points = segments.astype(np.float32)
+            touching = cable is not None and len(cable.contacts) > 0
+            self._visible(self.contacts, touching)
+            if touching:
+                self.contacts.points = cable.contacts.astype(np.float32)  # type: ignore[union-attr]
+            if self._shown % TRAIL_EVERY == 0:
+                for name, trail in self._trails.items():
+                    handle = self.trails[name]
+                    self._visible(handle, len(trail) >= 2)
+                    if len(trail) >= 2:
+                        points = polyline_segments(np.array([p for _, p in trail]))
+                        handle.colors = _colors(_TRAIL_COLORS[name], points.shape)
+                        handle.points = points.astype(np.float32)
+
+    def _visible(self, handle: viser.SceneNodeHandle, visible: bool) -> None:
+        if self._visibility.get(handle.name) != visible:
+            self._visibility[handle.name] = visible
+            handle.visible = visible
 
     def _trail(self, name: str, time_s: float, position: np.ndarray) -> None:
         trail = self._trails[name]

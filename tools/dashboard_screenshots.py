@@ -1,0 +1,81 @@
+"""Take the README's dashboard pictures: a live simulated drag and a replay of its log.
+
+    python tools/dashboard_screenshots.py [OUT_DIR]      (default docs/)
+
+Needs Debian's chromium (as the browser tests do). Flies drag_semicircle in real time with
+the dashboard, shoots it during the drag, then replays the flight's log and shoots that at
+the same moment of the drag.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from playwright import sync_api
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from tests.groundstation.dashboard.browser_support import (  # noqa: E402
+    CHROMIUM_FLAGS,
+    chromium_path,
+    free_port,
+)
+
+MISSION = ROOT / "missions" / "drag_semicircle.yaml"
+SHOOT_AT_S = 17.0
+"""Flight time of the pictures: the box half way round the semicircle."""
+VIEWPORT = {"width": 1600, "height": 1000}
+
+
+def _shoot(page: sync_api.Page, path: Path) -> None:
+    for button in page.locator(".mantine-Notification-closeButton").all():
+        button.click()
+    page.wait_for_timeout(1500)
+    page.screenshot(path=str(path))
+    print(path)
+
+
+def main() -> None:
+    out = Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT / "docs"
+    log = Path(tempfile.mkdtemp()) / "drag.mcap"
+    port = free_port()
+    catenary = [sys.executable, "-m", "groundstation.cli"]
+    fly = subprocess.Popen(
+        [*catenary, "fly", str(MISSION), "--autostart", "--log", str(log)]
+        + ["--dashboard-port", str(port), "--quiet"],
+        cwd=ROOT,
+    )
+    with sync_api.sync_playwright() as playwright:
+        browser = playwright.chromium.launch(
+            executable_path=chromium_path(), headless=True, args=CHROMIUM_FLAGS
+        )
+        page = browser.new_page(viewport=VIEWPORT)
+        started = time.monotonic()
+        time.sleep(2.0)
+        page.goto(f"http://127.0.0.1:{port}/")
+        page.get_by_text("live").first.wait_for(timeout=30_000)
+        time.sleep(max(SHOOT_AT_S - (time.monotonic() - started), 0.0))
+        _shoot(page, out / "dashboard-live.png")
+        fly.wait(timeout=120)
+        replay = subprocess.Popen(
+            [*catenary, "replay", str(log), "--dashboard-port", str(port)], cwd=ROOT
+        )
+        time.sleep(3.0)
+        page.goto(f"http://127.0.0.1:{port}/")
+        page.get_by_text("replay").first.wait_for(timeout=30_000)
+        number = page.get_by_role("textbox").first
+        number.fill(f"{SHOOT_AT_S}")
+        number.press("Enter")
+        _shoot(page, out / "dashboard-replay.png")
+        replay.terminate()
+        replay.wait(timeout=10)
+        browser.close()
+
+
+if __name__ == "__main__":
+    main()
