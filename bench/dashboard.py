@@ -56,9 +56,16 @@ def fly(mode: str, seconds: float) -> dict[str, float]:
     browser: threading.Thread | None = None
     if mode == "control":  # Chromium drawing another process's dashboard: CPU, not GIL
         port = free_port()
+        command = [
+            sys.executable,
+            "-m",
+            "groundstation.cli",
+            "fly",
+            str(ROOT / "missions/hover.yaml"),
+        ]
+        command += ["--autostart", "--no-log", "--quiet", "--dashboard-port", str(port)]
         other = subprocess.Popen(
-            [sys.executable, "-m", "groundstation.cli", "fly", str(ROOT / "missions/hover.yaml")]
-            + ["--autostart", "--no-log", "--quiet", "--dashboard-port", str(port)],
+            command,
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )

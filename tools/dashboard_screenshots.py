@@ -45,11 +45,8 @@ def main() -> None:
     log = Path(tempfile.mkdtemp()) / "drag.mcap"
     port = free_port()
     catenary = [sys.executable, "-m", "groundstation.cli"]
-    fly = subprocess.Popen(
-        [*catenary, "fly", str(MISSION), "--autostart", "--log", str(log)]
-        + ["--dashboard-port", str(port), "--quiet"],
-        cwd=ROOT,
-    )
+    command = [*catenary, "fly", str(MISSION), "--autostart", "--log", str(log), "--quiet"]
+    fly = subprocess.Popen([*command, "--dashboard-port", str(port)], cwd=ROOT)
     with sync_api.sync_playwright() as playwright:
         browser = playwright.chromium.launch(
             executable_path=chromium_path(), headless=True, args=CHROMIUM_FLAGS
