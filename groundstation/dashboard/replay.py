@@ -252,11 +252,16 @@ class ReplayModel:
 class ReplayDashboard:
     """A replay on a viser server; :meth:`run` serves until :meth:`stop`."""
 
-    def __init__(self, server: viser.ViserServer, model: ReplayModel) -> None:
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        model: ReplayModel,
+        stopped: threading.Event | None = None,
+    ) -> None:
         self._server = server
         self.model = model
         self._requests: queue.SimpleQueue[tuple[str, float]] = queue.SimpleQueue()
-        self._stopped = threading.Event()
+        self._stopped = stopped or threading.Event()
         self.playing = False
         self.speed = 1.0
         self.frames_drawn = 0
@@ -394,32 +399,40 @@ def replay(args: argparse.Namespace) -> int:
         except (ReplayError, LogReadError) as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
+        stopping = threading.Event()  # Ctrl-C from here on ends the replay normally
+        previous = {
+            sig: signal.signal(sig, lambda *_: stopping.set())
+            for sig in (signal.SIGINT, signal.SIGTERM)
+        }
         try:
-            server = start_server(args.dashboard_host, args.dashboard_port)
-        except DashboardError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
+            return _serve(args, model, stopping)
+        finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+
+
+def _serve(args: argparse.Namespace, model: ReplayModel, stopping: threading.Event) -> int:
+    """Serve a loaded replay until ``stopping`` is set; the exit code."""
+    try:
+        server = start_server(args.dashboard_host, args.dashboard_port)
+    except DashboardError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    try:
         warning = exposure_warning(args.dashboard_host, "watch this flight")
         if warning:
             print(warning, file=sys.stderr)
-        dashboard = ReplayDashboard(server, model)
-        previous = {
-            sig: signal.signal(sig, lambda *_: dashboard.stop())
-            for sig in (signal.SIGINT, signal.SIGTERM)
-        }
+        dashboard = ReplayDashboard(server, model, stopping)
         duration = model.end_s - model.start_s
         print(
             f"replaying {model.overview.mission} ({duration:.1f} s, {len(model.marks)} phase "
             f"changes) on {url_of(args.dashboard_host, server.get_port())} — Ctrl-C to exit",
             flush=True,
         )
-        try:
-            dashboard.run()
-        except LogReadError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
-        finally:
-            for sig, handler in previous.items():
-                signal.signal(sig, handler)
-            stop_server(server)
+        dashboard.run()
+    except LogReadError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        stop_server(server)
     return 0
