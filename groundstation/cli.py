@@ -98,6 +98,13 @@ def _replay(args: argparse.Namespace) -> int:
     return replay(args)
 
 
+def _sim_serve(args: argparse.Namespace) -> int:
+    """Serve the simulated lab in real time: Crazyflies over CRTP/UDP, mocap over NatNet."""
+    from groundstation.sim_serve import sim_serve
+
+    return sim_serve(args)
+
+
 def _report(args: argparse.Namespace) -> int:
     """Figures (PNG) and metrics (JSON) of a flight."""
     from groundstation.logs.reader import LogReadError
@@ -173,6 +180,25 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("--dashboard-host", default="127.0.0.1", metavar="HOST")
     replay.add_argument("--dashboard-port", type=int, default=8080, metavar="PORT")
     replay.set_defaults(handler=_replay)
+
+    sim = commands.add_parser("sim", help="the simulated lab: serve")
+    sim_commands = sim.add_subparsers(dest="sim_command", required=True, metavar="SIM_COMMAND")
+    serve = sim_commands.add_parser(
+        "serve",
+        help="the simulated lab in real time: Crazyflies on CRTP over UDP, mocap on NatNet",
+    )
+    serve.add_argument("mission", metavar="MISSION.yaml")
+    serve.add_argument("--seed", type=int, default=0, help="seed of the simulated mocap noise")
+    serve.add_argument("--host", default="127.0.0.1", help="address to serve on")
+    serve.add_argument("--crtp-port", type=int, default=19850, help="cf1's UDP port (cf2: +1)")
+    serve.add_argument("--natnet-command-port", type=int, default=1510)
+    serve.add_argument("--natnet-data-port", type=int, default=1511)
+    serve.add_argument(
+        "--close-link",
+        metavar="NAME@SECONDS",
+        help="failure drill: close that vehicle's socket after it has flown SECONDS",
+    )
+    serve.set_defaults(handler=_sim_serve)
 
     report = commands.add_parser("report", help="figures (PNG) and metrics (JSON) of a flight")
     report.add_argument("file", metavar="FILE.mcap")

@@ -31,6 +31,7 @@ if TYPE_CHECKING:
 
     from groundstation.dashboard.live import LiveDashboard
     from groundstation.logs.sink import LogSink
+    from groundstation.real_lab import RealLab
 
 EXIT_CODES = {
     Outcome.COMPLETED: 0,
@@ -47,7 +48,7 @@ class ProgressPrinter:
     def __init__(self, steps: int, quiet: bool) -> None:
         self._steps = steps
         self._quiet = quiet
-        self._next_status_s = STATUS_PERIOD_S
+        self._next_status_s: float | None = None
 
     def transition(self, t: Transition) -> None:
         if not self._quiet:
@@ -59,6 +60,8 @@ class ProgressPrinter:
 
     def tick(self, report: TickReport) -> None:
         now = report.frame.time_s
+        if self._next_status_s is None:
+            self._next_status_s = now + STATUS_PERIOD_S
         if self._quiet or now < self._next_status_s:
             return
         self._next_status_s += STATUS_PERIOD_S
@@ -80,13 +83,16 @@ def fly(args: argparse.Namespace) -> int:
         return 2
     mission = loaded.mission
     driver = args.fleet or mission.fleet.driver
+    lab = None
     if driver != "sim":
-        print(
-            f"error: --fleet {driver}: that driver is not available in this version "
-            "(only the simulated lab, --fleet sim)",
-            file=sys.stderr,
-        )
-        return 2
+        from drivers.base import DriverError
+        from groundstation.real_lab import RealLab
+
+        try:
+            lab = RealLab(mission, driver)
+        except DriverError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
     server = None
     if not args.headless:
         from groundstation.dashboard.server import (
@@ -105,14 +111,18 @@ def fly(args: argparse.Namespace) -> int:
         if warning:
             print(warning, file=sys.stderr)
 
-    from drivers.sim import SimBackend  # the only path to the simulator
+    if lab is None:
+        from drivers.sim import SimBackend  # the only path to the simulator
 
-    backend = SimBackend(mission, seed=args.seed, speed=args.speed)
+        backend: SimBackend | None = SimBackend(mission, seed=args.seed, speed=args.speed)
+        fleet, mocap = backend.fleet, backend.mocap  # type: ignore[union-attr]
+    else:
+        backend, fleet, mocap = None, lab.fleet, lab.mocap
     sink = None
     dashboard = None
     interactive = server is not None and not args.autostart
     try:
-        station = Station(mission, backend.fleet, backend.mocap, wait_for_start=interactive)
+        station = Station(mission, fleet, mocap, wait_for_start=interactive)
         if server is not None:
             from groundstation.dashboard.live import LiveDashboard
 
@@ -131,18 +141,29 @@ def fly(args: argparse.Namespace) -> int:
                 return 2
             station.transition_subscribers.append(sink.on_transition)
             station.tick_subscribers.append(sink.on_tick)
-        speed = "max" if args.speed is None else f"{args.speed:g}×"
-        print(f"flying {mission.name} in the simulated lab (speed {speed}, seed {args.seed})")
+        if lab is None:
+            speed = "max" if args.speed is None else f"{args.speed:g}×"
+            print(f"flying {mission.name} in the simulated lab (speed {speed}, seed {args.seed})")
+        else:
+            print(f"flying {mission.name} with the {driver} fleet:")
+            print("\n".join(lab.describe()))
         if server is not None:
             url = url_of(args.dashboard_host, server.get_port())
             then = "press Start there to take off" if interactive else "flying now"
             print(f"dashboard: {url} ({then}; Ctrl-C lands and exits)", flush=True)
-        result, by_signal = asyncio.run(_run(station, dashboard))
+        result, by_signal = asyncio.run(_run(station, dashboard, lab))
+    except LabError as exc:
+        _close_dashboard(server, dashboard)
+        if sink is not None:
+            sink.close(None)
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     except BaseException:
         _close_dashboard(server, dashboard)
         raise
     finally:
-        backend.close()
+        if backend is not None:
+            backend.close()
     if sink is not None:
         stats = sink.close(result.metrics)
         lost = stats.dropped + stats.rejected + sink.dropped
@@ -210,10 +231,18 @@ def open_log(
     return LogSink(writer, TelemetryEncoder(mission, plan))
 
 
+class LabError(Exception):
+    """The lab's vehicles or mocap cannot be reached; one line for people."""
+
+
 async def _run(
-    station: Station, dashboard: LiveDashboard | None = None
+    station: Station, dashboard: LiveDashboard | None = None, lab: RealLab | None = None
 ) -> tuple[FlightResult, bool]:
-    """Fly; Ctrl-C or SIGTERM lands first. Returns the result and whether a signal came."""
+    """Fly; Ctrl-C or SIGTERM lands first. Returns the result and whether a signal came.
+
+    Raises:
+        LabError: a real lab's mocap or vehicles cannot be reached.
+    """
     loop = asyncio.get_running_loop()
     signalled = False
 
@@ -225,12 +254,38 @@ async def _run(
     for sig in (SIGINT, SIGTERM):
         loop.add_signal_handler(sig, on_signal)
     try:
+        if lab is not None:
+            await _open_lab(lab)
         if dashboard is not None:
             dashboard.start(loop)
-        return await station.run(), signalled
+        try:
+            return await station.run(), signalled
+        except Exception as exc:
+            if lab is not None and _is_lab_error(exc):
+                raise LabError(str(exc)) from None
+            raise
     finally:
         for sig in (SIGINT, SIGTERM):
             loop.remove_signal_handler(sig)
+        if lab is not None:
+            await lab.close()
+
+
+async def _open_lab(lab: RealLab) -> None:
+    try:
+        await lab.start()
+    except Exception as exc:
+        if _is_lab_error(exc):
+            raise LabError(str(exc)) from None
+        raise
+
+
+def _is_lab_error(exc: Exception) -> bool:
+    """A driver's or the mocap's error for people (not a bug of ours)."""
+    from drivers.base import DriverError
+    from groundstation.mocap.motioncapture_source import MocapError
+
+    return isinstance(exc, DriverError | MocapError)
 
 
 def _report(result: FlightResult, metrics_file: str | None) -> int:

@@ -1,0 +1,192 @@
+"""`catenary sim serve`: the simulated lab in real time, as a lab on the network.
+
+Each simulated quad is a Crazyflie answering CRTP over UDP (cflib's ``udp://`` driver) on
+ports 19850, 19851, ...; the mocap is an OptiTrack Motive server (NatNet 4.1: command port
+1510, frames unicast to the client's data port 1511) streaming cf1, cf2 and the box at the
+mission's rate. The real drivers connect to it unmodified — the station cannot tell it from a
+lab, which is the point.
+
+One asyncio loop does everything, on one thread: it steps the physics to each mocap frame
+at the wall-clock time the frame is due, publishes the frame, lets each emulated Crazyflie
+send the log data that is due, and answers datagrams in between. Nothing is shared across
+threads.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from groundstation.mission.plan import vehicle_profiles
+from groundstation.mission.schema import Mission
+from sim.crtp.emulator import CrazyflieEmulator
+from sim.lab import VEHICLES, SimLab
+from sim.natnet import NatNetServer
+
+CRTP_FIRST_PORT = 19850
+NATNET_COMMAND_PORT = 1510
+NATNET_DATA_PORT = 1511
+
+
+@dataclass(frozen=True, slots=True)
+class LinkCut:
+    """Close one vehicle's socket once it has flown for a while (a failure drill)."""
+
+    vehicle: str
+    after_flying_s: float
+
+
+@dataclass(slots=True)
+class HostStats:
+    """What the lab host did."""
+
+    frames: int = 0
+    late_frames: int = 0
+    """Frames published more than one frame period after they were due."""
+    worst_lateness_s: float = 0.0
+    links_cut: list[str] = field(default_factory=list)
+
+
+class LabHost:
+    """A simulated lab served on the network in real time.
+
+    Args:
+        mission: the lab to build (its vehicles, cable, box, floor, mocap rate and body names).
+        seed: the mocap noise seed.
+        host: the address every endpoint binds (loopback by default).
+        crtp_first_port: cf1's UDP port; cf2 gets the next one.
+        natnet_ports: the NatNet command and data ports.
+        speed: pace as a multiple of real time.
+        cut: a link to close mid-flight, if any.
+    """
+
+    def __init__(
+        self,
+        mission: Mission,
+        *,
+        seed: int = 0,
+        host: str = "127.0.0.1",
+        crtp_first_port: int = CRTP_FIRST_PORT,
+        natnet_ports: tuple[int, int] = (NATNET_COMMAND_PORT, NATNET_DATA_PORT),
+        speed: float = 1.0,
+        cut: LinkCut | None = None,
+    ) -> None:
+        self.mission = mission
+        self.lab = SimLab(mission, seed=seed)
+        self.host = host
+        self.speed = speed
+        self.cut = cut
+        self.ports = {name: crtp_first_port + i for i, name in enumerate(VEHICLES)}
+        self.natnet = NatNetServer(
+            dict(mission.mocap.bodies),
+            host=host,
+            command_port=natnet_ports[0],
+            data_port=natnet_ports[1],
+            clock=lambda: self.lab.time_s,
+        )
+        masses = [profile.mass_kg for profile in vehicle_profiles(mission)]
+        self.emulators = {
+            name: CrazyflieEmulator(
+                name,
+                self.lab.vehicle(name),
+                clock=lambda: self.lab.time_s,
+                state=self._state_of(name),
+                mass_kg=mass,
+            )
+            for name, mass in zip(VEHICLES, masses, strict=True)
+        }
+        self.stats = HostStats()
+        self._flying_since: dict[str, float] = {}
+        self._closed = False
+
+    def _state_of(self, name: str) -> Callable[[], object]:
+        return lambda: self.lab.truth().vehicles[name]
+
+    async def start(self) -> None:
+        """Bind every endpoint (raises OSError naming nothing: the caller says which)."""
+        loop = asyncio.get_running_loop()
+        for name, emulator in self.emulators.items():
+            await loop.create_datagram_endpoint(
+                lambda emulator=emulator: emulator, local_addr=(self.host, self.ports[name])
+            )
+        await self.natnet.start(loop)
+
+    async def run(self, stop: asyncio.Event) -> None:
+        """Step the lab in real time until ``stop`` is set."""
+        period = 1.0 / self.mission.mocap.rate_hz / self.speed
+        wall_start = time.perf_counter()
+        sim_start = self.lab.time_s
+        while not stop.is_set():
+            frame = self.lab.step_to_next_frame()
+            due = wall_start + (frame.time_s - sim_start) / self.speed
+            lateness = time.perf_counter() - due
+            if lateness < 0:
+                await asyncio.sleep(-lateness)
+            else:
+                await asyncio.sleep(0)  # let the datagrams in
+                if lateness > period:
+                    self.stats.late_frames += 1
+                self.stats.worst_lateness_s = max(self.stats.worst_lateness_s, lateness)
+            self.natnet.publish_frame(frame)
+            now = self.lab.time_s
+            for emulator in self.emulators.values():
+                if emulator.is_open:
+                    emulator.poll(now)
+            self.stats.frames += 1
+            self._drill(now)
+
+    def _drill(self, now: float) -> None:
+        """Close the drilled vehicle's socket once it has flown long enough."""
+        cut = self.cut
+        if cut is None or cut.vehicle in self.stats.links_cut:
+            return
+        if not self.lab.vehicle(cut.vehicle).status.flying:
+            return
+        since = self._flying_since.setdefault(cut.vehicle, now)
+        if now - since >= cut.after_flying_s:
+            self.emulators[cut.vehicle].close()
+            self.stats.links_cut.append(cut.vehicle)
+
+    def close(self) -> None:
+        """Close every endpoint and the lab (on the loop's thread); idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        for emulator in self.emulators.values():
+            emulator.close()
+        self.natnet.close()
+        self.lab.close()
+
+
+def parse_cut(text: str) -> LinkCut:
+    """``--close-link NAME@SECONDS`` → a :class:`LinkCut` (ValueError for people)."""
+    name, _, seconds = text.partition("@")
+    if name not in VEHICLES or not seconds:
+        raise ValueError(f"'{text}' is not NAME@SECONDS with NAME cf1 or cf2")
+    try:
+        after = float(seconds)
+    except ValueError:
+        raise ValueError(f"'{seconds}' in '{text}' is not a number of seconds") from None
+    if not after >= 0.0:
+        raise ValueError(f"'{text}': the seconds must not be negative")
+    return LinkCut(name, after)
+
+
+async def serve(host: LabHost, ready: Callable[[LabHost], None]) -> None:
+    """Start the endpoints, call ``ready``, run until SIGINT/SIGTERM, close everything."""
+    import signal
+
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, stop.set)
+    try:
+        await host.start()
+        ready(host)
+        await host.run(stop)
+    finally:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.remove_signal_handler(sig)
+        host.close()
