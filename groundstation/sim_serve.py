@@ -47,12 +47,16 @@ def sim_serve(args: argparse.Namespace) -> int:
         )
         return 2
     stats = host.stats
+    truth = host.final_truth
     for name, emulator in host.emulators.items():
         s = emulator.stats
-        print(
-            f"{name}: {s.datagrams_in} datagrams in, {s.ignored} ignored as unusable"
-            + (", link cut by the drill" if name in stats.links_cut else "")
-        )
+        words = f"{name}: {s.datagrams_in} datagrams in, {s.ignored} ignored as unusable"
+        if name in stats.links_cut:
+            words += ", link cut by the drill"
+        if truth is not None:
+            vehicle = truth.vehicles[name]
+            words += f"; ended at z {vehicle.position[2]:.2f} m, thrust {vehicle.thrust_n:.2f} N"
+        print(words)
     print(
         f"served {stats.frames} frames ({stats.frames / host.mission.mocap.rate_hz:.1f} s), "
         f"{stats.late_frames} late, worst {stats.worst_lateness_s * 1e3:.1f} ms"

@@ -144,6 +144,10 @@ class SimVehicle:
         """High-level go-to an absolute position and yaw."""
         return self._firmware.go_to(x, y, z, yaw_rad, duration_s, self._lab.time_s)
 
+    def hl_stop(self) -> bool:
+        """High-level stop: the commander's plan ends and the motors stop."""
+        return self._firmware.hl_stop(self._lab.time_s)
+
     def emergency_stop(self) -> None:
         """Motors off and locked until reset."""
         self._firmware.emergency_stop(self._lab.time_s)

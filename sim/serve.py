@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from groundstation.mission.plan import vehicle_profiles
 from groundstation.mission.schema import Mission
 from sim.crtp.emulator import CrazyflieEmulator
-from sim.lab import VEHICLES, SimLab
+from sim.lab import VEHICLES, SimLab, Truth
 from sim.natnet import NatNetServer
 
 CRTP_FIRST_PORT = 19850
@@ -100,6 +100,8 @@ class LabHost:
         self.stats = HostStats()
         self._flying_since: dict[str, float] = {}
         self._closed = False
+        self.final_truth: Truth | None = None
+        """The lab's exact state when it was closed."""
 
     def _state_of(self, name: str) -> Callable[[], object]:
         return lambda: self.lab.truth().vehicles[name]
@@ -154,6 +156,7 @@ class LabHost:
         if self._closed:
             return
         self._closed = True
+        self.final_truth = self.lab.truth()
         for emulator in self.emulators.values():
             emulator.close()
         self.natnet.close()
