@@ -31,8 +31,18 @@ def _serves(port: int) -> bool:
 def test_fly_serves_the_dashboard_on_loopback_and_prints_its_url() -> None:
     port = free_port()
     result = subprocess.run(
-        [*CATENARY, "fly", "missions/hover.yaml", "--speed", "max", "--autostart", "--no-log"]
-        + ["--dashboard-port", str(port), "--quiet"],
+        [
+            *CATENARY,
+            "fly",
+            "missions/hover.yaml",
+            "--speed",
+            "max",
+            "--autostart",
+            "--no-log",
+            "--dashboard-port",
+            str(port),
+            "--quiet",
+        ],
         cwd=ROOT,
         capture_output=True,
         text=True,
@@ -66,8 +76,20 @@ def test_a_busy_port_is_an_error_naming_it() -> None:
 def test_any_address_is_served_only_with_a_warning() -> None:
     port = free_port()
     result = subprocess.run(
-        [*CATENARY, "fly", "missions/hover.yaml", "--speed", "max", "--autostart", "--no-log"]
-        + ["--dashboard-host", "0.0.0.0", "--dashboard-port", str(port), "--quiet"],
+        [
+            *CATENARY,
+            "fly",
+            "missions/hover.yaml",
+            "--speed",
+            "max",
+            "--autostart",
+            "--no-log",
+            "--dashboard-host",
+            "0.0.0.0",
+            "--dashboard-port",
+            str(port),
+            "--quiet",
+        ],
         cwd=ROOT,
         capture_output=True,
         text=True,
@@ -81,8 +103,15 @@ def test_interactive_fly_waits_for_start_and_ctrl_c_exits_without_flying(tmp_pat
     port = free_port()
     log = tmp_path / "waited.mcap"
     process = subprocess.Popen(
-        [*CATENARY, "fly", "missions/hover.yaml", "--dashboard-port", str(port)]
-        + ["--log", str(log)],
+        [
+            *CATENARY,
+            "fly",
+            "missions/hover.yaml",
+            "--dashboard-port",
+            str(port),
+            "--log",
+            str(log),
+        ],
         cwd=ROOT,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -104,8 +133,17 @@ def test_interactive_fly_waits_for_start_and_ctrl_c_exits_without_flying(tmp_pat
 def test_replay_serves_a_log_until_ctrl_c(tmp_path: Path) -> None:
     log = tmp_path / "hover.mcap"
     flown = subprocess.run(
-        [*CATENARY, "fly", "missions/hover.yaml", "--speed", "max", "--headless", "--quiet"]
-        + ["--log", str(log)],
+        [
+            *CATENARY,
+            "fly",
+            "missions/hover.yaml",
+            "--speed",
+            "max",
+            "--headless",
+            "--quiet",
+            "--log",
+            str(log),
+        ],
         cwd=ROOT,
         capture_output=True,
         text=True,
