@@ -74,9 +74,13 @@ def run_once() -> dict[str, float]:
 
     def serve() -> None:
         async def main() -> None:
-            await host.start()
-            ready.set()
-            await host.run(stop)
+            try:
+                await host.start()
+                ready.set()
+                await host.run(stop)
+            finally:
+                host.close()  # on the loop, so the sockets really close
+                await asyncio.sleep(0)
 
         loop.run_until_complete(main())
 
@@ -94,7 +98,6 @@ def run_once() -> dict[str, float]:
     )
     loop.call_soon_threadsafe(stop.set)
     thread.join(30.0)
-    host.close()
     loop.close()
     if flown.returncode != 0:
         raise SystemExit(f"the flight failed: {flown.stdout[-1500:]}{flown.stderr}")
