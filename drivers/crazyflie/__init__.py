@@ -5,10 +5,10 @@ Per vehicle, after the link is open (with a deadline cflib's own ``open_link`` l
 * parameters ``stabilizer.controller`` = 2 (Mellinger), ``stabilizer.estimator`` = 2 (Kalman),
   ``commander.enHighLevel`` = 1 and, when the firmware has it, ``ctrlMel.mass`` = the profile's
   mass; each write is confirmed by the vehicle's reply;
-* a status log block (``pm.vbat``, ``supervisor.info``, ``controller.cmd_thrust``) at 10 Hz
+* a status log block (``pm.vbat``, ``supervisor.info``, ``controller.cmd_thrust``) at 20 Hz
   gives battery, armed/flying/locked and the collective thrust in newtons (the command divided
   by ``ctrlMel.massThrust``, the Mellinger controller's units per newton); its silence for
-  more than 0.3 s, or cflib's link-loss callbacks, mark the link LOST;
+  more than 0.4 s, or cflib's link-loss callbacks, mark the link LOST;
 * setpoints go out as full-state setpoints (yaw as a level quaternion, yaw rate in rad/s),
   mocap as extpose, arming and the emergency stop through the supervisor, take-off and land
   through the high-level commander right after a notify-setpoint-stop.

@@ -79,8 +79,8 @@ class LinkSettings:
     """
 
     toc_cache_dir: Path | None = None
-    log_period_s: float = 0.1
-    stale_after_s: float = 0.3
+    log_period_s: float = 0.05
+    stale_after_s: float = 0.4
     send_orientation: bool = True
     extra_params: Mapping[str, float] = field(default_factory=dict)
 
@@ -195,6 +195,7 @@ class CrazyflieVehicle:
         cf.open_link(self.uri)
         if not self._wait(self._ready, deadline_s):
             raise SetupError("no answer (connection timed out)")
+        _stop_latency_pings(cf)
 
     def _set_params(self, deadline_s: float) -> None:
         param = self._cf.param
@@ -402,3 +403,17 @@ def _first_line(text: str) -> str:
         if line:
             parts.append(line.removeprefix("Exception:").strip())
     return ": ".join(parts) if parts else "unknown error"
+
+
+def _stop_latency_pings(cf: Any) -> None:
+    """Stop cflib's latency ping thread (link statistics stay on for radio link quality).
+
+    cflib 0.1.34 calls the link-error callback from inside ``send_packet`` while holding its
+    send lock; that callback stops link statistics, which joins the ping thread — and the ping
+    thread waits for the send lock: a deadlock on every link loss found by a send (measured:
+    the station never exited). Without the ping thread the loss is still seen, by our sends
+    failing and by the telemetry watchdog.
+    """
+    latency = getattr(getattr(cf, "link_statistics", None), "latency", None)
+    if latency is not None:
+        latency.stop()

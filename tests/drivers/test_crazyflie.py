@@ -423,11 +423,12 @@ def test_missing_log_variables_read_as_unknown(opened):
 def test_staleness_marks_the_link_lost_after_the_timeout(opened):
     clock = FakeClock()
     vehicle, cf = opened(clock=clock)
+    settings = LinkSettings()
     for _ in range(5):
-        clock.advance(0.1)
+        clock.advance(settings.log_period_s)
         cf.emit()
         assert vehicle.status().link is LinkState.CONNECTED
-    clock.advance(0.3)
+    clock.advance(settings.stale_after_s - 1e-6)  # (a hair under: float sums of the advances)
     assert vehicle.status().link is LinkState.CONNECTED
     clock.advance(0.002)
     status = vehicle.status()

@@ -76,7 +76,7 @@ def served() -> Iterator[list[ServedLab]]:
     for lab in labs:
         if lab.process.poll() is None:
             lab.process.kill()
-            lab.process.wait()
+        lab.process.communicate(timeout=30)  # reaps it and closes its pipes
 
 
 def _fly(mission: str, *extra: str, timeout: float) -> subprocess.CompletedProcess[str]:
