@@ -54,6 +54,7 @@ the wire.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import math
 import socket
 import struct
@@ -108,17 +109,6 @@ class NatNetStats:
     """
 
     clients: tuple[tuple[str, int], ...] = ()
-    connects: int = 0
-    requests: int = 0
-    frames_published: int = 0
-    datagrams_sent: int = 0
-    bad_datagrams: int = 0
-    send_errors: int = 0
-    last_frame_index: int | None = None
-
-
-@dataclass(slots=True)
-class _Counters:
     connects: int = 0
     requests: int = 0
     frames_published: int = 0
@@ -201,7 +191,7 @@ class NatNetServer:
         self._hosts: dict[str, None] = {}  # client ip → frames to (ip, data_port); ordered
         self._endpoints: dict[tuple[str, int], float] = {}  # command-socket address → last heard
         self._last_frame: bytes | None = None
-        self._counters = _Counters()
+        self._counters = NatNetStats()  # counted in place; `stats` hands out copies
         self._closed = False
 
     # --- life cycle ------------------------------------------------------------------------
@@ -244,17 +234,8 @@ class NatNetServer:
     @property
     def stats(self) -> NatNetStats:
         """A snapshot of the counters."""
-        c = self._counters
-        return NatNetStats(
-            clients=tuple((ip, self.data_port) for ip in self._hosts),
-            connects=c.connects,
-            requests=c.requests,
-            frames_published=c.frames_published,
-            datagrams_sent=c.datagrams_sent,
-            bad_datagrams=c.bad_datagrams,
-            send_errors=c.send_errors,
-            last_frame_index=c.last_frame_index,
-        )
+        clients = tuple((ip, self.data_port) for ip in self._hosts)
+        return dataclasses.replace(self._counters, clients=clients)
 
     # --- frames ----------------------------------------------------------------------------
 
