@@ -50,7 +50,8 @@ Where the emulation departs from the firmware (what :class:`sim.lab.SimVehicle` 
   firmware never times out, and high-level commands would stay refused.
 * ``stabilizer.controller``/``estimator``, ``ctrlMel.mass``, ``locSrv.*`` and
   ``commander.enHighLevel`` are stored and read back but do not change the simulated
-  controller; external poses are recorded, not fused (the onboard estimate is exact).
+  controller; external poses are recorded and feed only the Kalman filter's modelled position
+  variance (:mod:`.estimator`, reset by ``kalman.resetEstimation``): the estimate is exact.
 * No crash or tumble detection, no memories (so no trajectory upload), one link per port.
 """
 
@@ -70,6 +71,7 @@ from typing import Any, Protocol, cast
 
 from sim.crtp import commander as cmd
 from sim.crtp import localization as loc
+from sim.crtp.estimator import PositionVariance
 from sim.crtp.logblocks import LogBlocks
 from sim.crtp.packets import (
     NULL_PACKET,
@@ -261,6 +263,8 @@ class CrazyflieEmulator(asyncio.DatagramProtocol):
         self._hl_plan_end_s: float | None = None
         self._estop_keepalive_s: float | None = None
         self._estimator_reset_pending = False
+        self.position_variance = PositionVariance(self._born_s)
+        """The onboard Kalman filter's position uncertainty, fed by external poses."""
         self._handlers: dict[tuple[int, int], Handler] = {
             (Port.LINK, LINK_ECHO): self._on_echo,
             (Port.LINK, LINK_SOURCE_CHANNEL): self._on_link_source,
@@ -312,6 +316,7 @@ class CrazyflieEmulator(asyncio.DatagramProtocol):
         if self._estimator_reset_pending:
             self._estimator_reset_pending = False
             self.params.set("kalman.resetEstimation", 0)
+            self.position_variance.reset(now)
         keepalive = self._estop_keepalive_s
         if keepalive is not None and now - keepalive > EMERGENCY_STOP_WATCHDOG_S:
             self._estop_keepalive_s = None
@@ -335,6 +340,7 @@ class CrazyflieEmulator(asyncio.DatagramProtocol):
             vbat_v=self.battery.voltage(now - self._born_s),
             supervisor_info=self.supervisor_info(now),
             mass_thrust=float(self.params.value("ctrlMel.massThrust")),
+            position_variance_m2=self.position_variance.variances(now),
         )
 
     def supervisor_info(self, now_s: float | None = None) -> int:
@@ -663,6 +669,8 @@ class CrazyflieEmulator(asyncio.DatagramProtocol):
         self.stats.localization[pose.kind] += 1
         self.last_external_pose = pose
         self.last_external_pose_s = now
+        std_dev_m = float(self.params.value("locSrv.extPosStdDev"))
+        self.position_variance.measure_position(now, std_dev_m)
 
     def _on_ext_position(self, packet: Packet, addr: Any, now: float) -> None:
         self._record_pose(loc.decode_ext_position(packet.payload), now)

@@ -8,7 +8,7 @@
 * 6:2 EXT_POSITION_PACKED ``(<B hhh>)*``: id, x, y, z (mm).
 
 The sim's onboard estimate is exact, so external poses are only recorded (the emulator keeps
-the last one and counts them); they do not feed an estimator.
+the last one and counts them) and settle the modelled position variance (:mod:`.estimator`).
 """
 
 from __future__ import annotations

@@ -16,9 +16,6 @@ from typing import Protocol
 
 __all__ = ["Battery", "VehicleState", "sample"]
 
-ESTIMATE_VARIANCE_M2 = 1e-6
-"""Position variance reported for the (exact) onboard estimate (m²)."""
-
 RSSI = 35
 """Reported uplink RSSI magnitude (-dBm)."""
 
@@ -82,6 +79,7 @@ def sample(
     vbat_v: float,
     supervisor_info: int,
     mass_thrust: float,
+    position_variance_m2: tuple[float, float, float],
 ) -> dict[str, float]:
     """Every log variable's value now, by ``group.name``.
 
@@ -90,6 +88,7 @@ def sample(
         vbat_v: battery voltage (V).
         supervisor_info: the supervisor bitfield.
         mass_thrust: thrust units per newton (``ctrlMel.massThrust``).
+        position_variance_m2: the Kalman filter's x, y, z position variance (m²).
     """
     x, y, z = (float(c) for c in state.position)
     vx, vy, vz = (float(c) for c in state.velocity)
@@ -113,9 +112,9 @@ def sample(
         "stateEstimateZ.x": round(x * 1000.0),
         "stateEstimateZ.y": round(y * 1000.0),
         "stateEstimateZ.z": round(z * 1000.0),
-        "kalman.varPX": ESTIMATE_VARIANCE_M2,
-        "kalman.varPY": ESTIMATE_VARIANCE_M2,
-        "kalman.varPZ": ESTIMATE_VARIANCE_M2,
+        "kalman.varPX": position_variance_m2[0],
+        "kalman.varPY": position_variance_m2[1],
+        "kalman.varPZ": position_variance_m2[2],
         "pm.vbat": vbat_v,
         "pm.vbatMV": round(vbat_v * 1000.0),
         "pm.state": 0,

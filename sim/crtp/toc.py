@@ -173,7 +173,7 @@ LOG_TOC_ENTRIES: tuple[TocEntry, ...] = (
     _log("stateEstimateZ", "x", _I16, "estimated position x, world frame (mm)"),
     _log("stateEstimateZ", "y", _I16, "estimated position y, world frame (mm)"),
     _log("stateEstimateZ", "z", _I16, "estimated position z, world frame (mm)"),
-    _log("kalman", "varPX", _F, "position variance x (m²); the sim's estimate is exact"),
+    _log("kalman", "varPX", _F, "position variance x (m²), modelled by sim.crtp.estimator"),
     _log("kalman", "varPY", _F, "position variance y (m²)"),
     _log("kalman", "varPZ", _F, "position variance z (m²)"),
     _log("pm", "vbat", _F, "battery voltage (V)"),

@@ -55,19 +55,25 @@ def fleet_for(lab: EmulatedLab, tmp_path, **options) -> CrazyflieFleet:
 @pytest.fixture
 def connected(emulated_lab, tmp_path):
     """A fleet connected to the emulated lab; closed after the test."""
+    before = set(threading.enumerate())
     fleet = fleet_for(emulated_lab, tmp_path)
     start = time.monotonic()
     asyncio.run(fleet.connect())
     fleet.connect_s = time.monotonic() - start
     yield emulated_lab, fleet
     asyncio.run(fleet.close())
-    assert wait_until(lambda: not driver_threads(), 2.0), driver_threads()
+    assert wait_until(lambda: not driver_threads(before), 2.0), driver_threads(before)
 
 
-def driver_threads() -> list[str]:
-    """Threads of the driver or of cflib still running."""
+def driver_threads(before: set[threading.Thread]) -> list[str]:
+    """Threads of the driver or of cflib started since ``before`` and still running.
+
+    (Only those: a cflib client of an earlier test may still be closing its own.)
+    """
     names = ("cf-", "ping_thread", "IncomingPacketHandlerThread", "ParamUpdaterThread")
-    return [t.name for t in threading.enumerate() if t.name.startswith(names)]
+    return [
+        t.name for t in threading.enumerate() if t.name.startswith(names) and t not in before
+    ]
 
 
 def z_of(lab: EmulatedLab) -> dict[str, float]:
@@ -288,6 +294,7 @@ def test_one_silent_vehicle_fails_the_connect_and_the_other_is_closed(emulated_l
         VehicleSpec(name="cf1", uri=emulated_lab.uri("cf1"), profile="crazybolt"),
         VehicleSpec(name="cf2", uri=dead, profile="crazybolt"),
     )
+    before = set(threading.enumerate())
     fleet = CrazyflieFleet(specs, connect_timeout_s=1.5, toc_cache_dir=tmp_path)
     start = time.monotonic()
     try:
@@ -299,7 +306,7 @@ def test_one_silent_vehicle_fails_the_connect_and_the_other_is_closed(emulated_l
             sock.close()
     assert 1.5 <= elapsed < 1.8
     assert str(failed.value) == f"cf2 ({dead}): no answer (connection timed out)"
-    assert wait_until(lambda: not driver_threads(), 3.0), driver_threads()
+    assert wait_until(lambda: not driver_threads(before), 3.0), driver_threads(before)
 
 
 def test_setpoint_calls_stay_fast_while_a_link_is_stalled(connected):

@@ -389,3 +389,21 @@ def test_telemetry_covers_the_log_toc_with_firmware_conventions(rig: Rig) -> Non
     assert values["stateEstimate.pitch"] == pytest.approx(-10.0)
     assert values["stateEstimate.roll"] == pytest.approx(0.0, abs=1e-9)
     assert values["controller.cmd_thrust"] == pytest.approx(132000.0)
+
+
+def test_external_poses_settle_the_estimator_variance_and_a_reset_undoes_it(
+    rig: Rig, cflib_encoder
+) -> None:
+    names = ("kalman.varPX", "kalman.varPY", "kalman.varPZ")
+    assert min(rig.emulator.telemetry()[name] for name in names) >= 1.0  # booted, no mocap yet
+    localization = Localization(cflib_encoder)
+    for _ in range(12):
+        localization.send_extpose([0.0, 0.0, 0.01], [0.0, 0.0, 0.0, 1.0])
+        rig.send(cflib_encoder.last())
+        rig.run_for(1 / 120)
+    std = rig.emulator.params.value("locSrv.extPosStdDev")
+    assert max(rig.emulator.telemetry()[name] for name in names) < std**2
+    index = rig.emulator.param_toc.index_of("kalman.resetEstimation")
+    rig.request(Port.PARAM, 2, struct.pack("<HB", index, 1))
+    rig.emulator.poll()
+    assert min(rig.emulator.telemetry()[name] for name in names) >= 1.0
