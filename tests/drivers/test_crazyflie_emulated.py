@@ -71,9 +71,7 @@ def driver_threads(before: set[threading.Thread]) -> list[str]:
     (Only those: a cflib client of an earlier test may still be closing its own.)
     """
     names = ("cf-", "ping_thread", "IncomingPacketHandlerThread", "ParamUpdaterThread")
-    return [
-        t.name for t in threading.enumerate() if t.name.startswith(names) and t not in before
-    ]
+    return [t.name for t in threading.enumerate() if t.name.startswith(names) and t not in before]
 
 
 def z_of(lab: EmulatedLab) -> dict[str, float]:

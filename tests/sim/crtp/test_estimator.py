@@ -25,7 +25,7 @@ def test_one_measurement_is_the_scalar_kalman_update():
     variance.measure_position(0.0, MOCAP_STD_M)
     r = MOCAP_STD_M**2
     x, y, z = variance.variances(0.0)
-    assert x == pytest.approx(MAX_COVARIANCE * r / (MAX_COVARIANCE + r), rel=1e-12)
+    assert x == y == pytest.approx(MAX_COVARIANCE * r / (MAX_COVARIANCE + r), rel=1e-12)
     assert z == pytest.approx(1.0 * r / (1.0 + r), rel=1e-12)
 
 
