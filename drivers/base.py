@@ -26,6 +26,13 @@ class FleetDriver(ABC):
         """Open both links (with a timeout); raise DriverError naming what failed."""
 
     @abstractmethod
+    def reset_estimators(self) -> None:
+        """Restart the onboard estimators, to settle on the mocap forwarded from now on.
+
+        The station calls it before arming and waits for ``VehicleStatus.estimator_ready``.
+        """
+
+    @abstractmethod
     def arm(self) -> None:
         """Arm both vehicles' motors."""
 

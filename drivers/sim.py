@@ -42,6 +42,9 @@ class SimFleet(FleetDriver):
     async def connect(self) -> None:
         """Nothing to open in-process."""
 
+    def reset_estimators(self) -> None:
+        """The simulated firmware estimates from the exact state: nothing to reset."""
+
     def arm(self) -> None:
         for name in VEHICLES:
             self._lab.vehicle(name).arm()

@@ -60,6 +60,8 @@ class State(Enum):
 
     WAITING = "waiting"
     """On the ground before the flight, waiting for the operator's start."""
+    PREFLIGHT = "preflight"
+    """On the ground after the start: the onboard estimators settle on the mocap."""
     TAKING_OFF = "taking_off"
     FLYING = "flying"
     LANDING = "landing"

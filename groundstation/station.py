@@ -15,6 +15,11 @@ The operator's controls (the dashboard) are requests the loop takes at its next 
 (a station made with ``wait_for_start`` ticks on the ground until then), hold and resume,
 switch the current box step between drag and roll, land, emergency stop. They only set
 flags, so they are safe to call from the asyncio loop's thread between ticks.
+
+Before arming, the vehicles' onboard estimators are reset and the loop ticks on the ground,
+forwarding the mocap, until every vehicle reports its estimator settled (a Crazyflie's Kalman
+filter starts from its boot position otherwise); a vehicle that does not settle within
+:data:`ESTIMATOR_SETTLE_TIMEOUT_S` ends the flight before take-off.
 """
 
 from __future__ import annotations
@@ -59,6 +64,7 @@ from groundstation.state_machine import (
 from groundstation.types import (
     VEHICLES,
     BoxState,
+    LinkState,
     MocapFrame,
     Setpoint,
     VehicleStatus,
@@ -67,6 +73,8 @@ from groundstation.types import (
 
 ABORT_LAND_S = 3.0
 ABORT_WAIT_S = ABORT_LAND_S + 1.5
+ESTIMATOR_SETTLE_TIMEOUT_S = 5.0
+"""Longest wait after the start for the onboard estimators to settle on the mocap (s)."""
 
 
 class Outcome(Enum):
@@ -176,10 +184,14 @@ class Station:
         wall_start = time.perf_counter()
         await self.fleet.connect()
         if self.waiting and not await self._wait_for_start():
+            refused: tuple[Outcome, str] | None = (Outcome.INTERRUPTED, self._stop_reason or "")
+        else:
+            refused = await self._settle_estimators()
+        if refused is not None:
             metrics = compute_metrics(
                 self.recorder, success=False, wall_time_s=time.perf_counter() - wall_start
             )
-            return FlightResult(Outcome.INTERRUPTED, self._stop_reason or "", metrics)
+            return FlightResult(*refused, metrics)
         self.fleet.arm()
         index, runner = 0, None
         outcome, reason = Outcome.COMPLETED, "every step done"
@@ -260,14 +272,8 @@ class Station:
         """
         first = self.plan[0]
         while True:
-            frame = await self.mocap.next_frame()
-            started = time.perf_counter()
+            frame, started, statuses = await self._ground_frame()
             now = frame.time_s
-            statuses = self.fleet.status()
-            thrusts = {name: status.thrust_n for name, status in statuses.items()}
-            self.estimator.update(now, frame.poses, thrusts)
-            self.fleet.forward_mocap(frame)  # onboard estimators converge before take-off
-            self._hold_requested = self._switch_requested = False  # nothing to hold or switch
             if self._stop_reason is not None or self._estop:
                 self._stop_reason = self._stop_reason or "emergency stop before take-off"
                 self.waiting = False
@@ -285,23 +291,74 @@ class Station:
                 else:
                     self.waiting = False
                     return True
-            compute_ms = (time.perf_counter() - started) * 1e3
-            report = TickReport(
-                frame,
-                0,
-                first.action,
-                State.WAITING.value,
-                {},
-                statuses,
-                compute_ms,
-                None,
-                self.estimator.box(now),
-                None,
-                False,
-                self._tensions(),
-            )
-            for subscriber in self.tick_subscribers:
-                subscriber(report)
+            self._publish_ground(frame, started, statuses, State.WAITING)
+
+    async def _settle_estimators(self) -> tuple[Outcome, str] | None:
+        """Reset the onboard estimators and tick on the ground until they settle on the mocap.
+
+        Returns None once every vehicle reports its estimator settled (at once for vehicles
+        that estimate from something else), or why the flight ends before take-off.
+        """
+        self.fleet.reset_estimators()
+        deadline: float | None = None
+        while unsettled := [n for n, s in self.fleet.status().items() if not s.estimator_ready]:
+            frame, started, statuses = await self._ground_frame()
+            now = frame.time_s
+            if deadline is None:
+                deadline = now + ESTIMATOR_SETTLE_TIMEOUT_S
+                words = f"waiting for the onboard estimators of {', '.join(unsettled)} to settle"
+                self._emit(Transition(now, 0, self.plan[0].action, State.PREFLIGHT, words))
+            if self._stop_reason is not None or self._estop:
+                return Outcome.INTERRUPTED, self._stop_reason or "emergency stop before take-off"
+            lost = [
+                name for name, status in statuses.items() if status.link is not LinkState.CONNECTED
+            ]
+            if lost:
+                return Outcome.ABORTED, f"link lost before take-off: {', '.join(lost)}"
+            if now > deadline:
+                return Outcome.FAILED, (
+                    f"the onboard estimator of {', '.join(unsettled)} did not settle on the "
+                    f"mocap within {ESTIMATOR_SETTLE_TIMEOUT_S:.0f} s: check that mocap tracks "
+                    "it under the name in the mission and that its poses reach it"
+                )
+            self._publish_ground(frame, started, statuses, State.PREFLIGHT)
+        return None
+
+    async def _ground_frame(self) -> tuple[MocapFrame, float, dict[str, VehicleStatus]]:
+        """The next frame on the ground, estimated and forwarded: frame, start time, statuses."""
+        frame = await self.mocap.next_frame()
+        started = time.perf_counter()
+        statuses = self.fleet.status()
+        thrusts = {name: status.thrust_n for name, status in statuses.items()}
+        self.estimator.update(frame.time_s, frame.poses, thrusts)
+        self.fleet.forward_mocap(frame)  # onboard estimators converge before take-off
+        self._hold_requested = self._switch_requested = False  # nothing to hold or switch
+        return frame, started, statuses
+
+    def _publish_ground(
+        self,
+        frame: MocapFrame,
+        started: float,
+        statuses: dict[str, VehicleStatus],
+        state: State,
+    ) -> None:
+        """Publish a tick on the ground (nothing sent) to the subscribers."""
+        report = TickReport(
+            frame,
+            0,
+            self.plan[0].action,
+            state.value,
+            {},
+            statuses,
+            (time.perf_counter() - started) * 1e3,
+            None,
+            self.estimator.box(frame.time_s),
+            None,
+            False,
+            self._tensions(),
+        )
+        for subscriber in self.tick_subscribers:
+            subscriber(report)
 
     def _operate(self, runner: StepRunner, verdict: SafetyVerdict, now: float) -> Command:
         """This tick's command when no abort is under way: hold or fly the step."""

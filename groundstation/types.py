@@ -135,6 +135,9 @@ class VehicleStatus:
         battery_v: battery voltage (nan when unknown). link_quality: 0–1.
         thrust_n: collective thrust the vehicle commands now (nan when unknown).
         link: connected / lost / closed. locked: the vehicle refuses to fly until reset.
+        estimator_ready: the onboard estimator has settled on the mocap poses forwarded to it
+            since :meth:`~drivers.base.FleetDriver.reset_estimators` (always True for a
+            vehicle that does not estimate from them).
     """
 
     armed: bool
@@ -144,4 +147,5 @@ class VehicleStatus:
     thrust_n: float
     link: LinkState = LinkState.CONNECTED
     locked: bool = False
+    estimator_ready: bool = True
     extra: dict[str, float] = field(default_factory=dict)

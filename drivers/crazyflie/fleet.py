@@ -182,6 +182,10 @@ class CrazyflieFleet(FleetDriver):
 
     # --- commands (non-blocking) ----------------------------------------------------------
 
+    def reset_estimators(self) -> None:
+        for vehicle in self._vehicles.values():
+            vehicle.reset_estimator()
+
     def arm(self) -> None:
         for vehicle in self._vehicles.values():
             vehicle.arm()

@@ -9,11 +9,13 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from drivers.crazyflie.setup import RESET_ESTIMATION_PARAM
 from drivers.crazyflie.telemetry import clamp_wire, yaw_quaternion
 from groundstation.types import Pose, Setpoint
 
 ESTOP = ("estop",)
 ARM = ("arm",)
+RESET_ESTIMATOR = ("reset_estimator",)
 
 
 def takeoff_command(height_m: float, duration_s: float) -> tuple[str, float, float]:
@@ -57,10 +59,12 @@ def send_pose(cf: Any, pose: Pose, with_orientation: bool) -> bool:
 
 
 def send_command(cf: Any, command: tuple[Any, ...]) -> bool:
-    """Emergency stop, arm, take-off or land; False for an unknown command."""
+    """Emergency stop, estimator reset, arm, take-off or land; False for an unknown command."""
     match command:
         case ("estop",):
             cf.supervisor.send_emergency_stop()
+        case ("reset_estimator",):
+            cf.param.set_value(RESET_ESTIMATION_PARAM, 1)
         case ("arm",):
             cf.supervisor.send_arming_request(True)
         case ("takeoff", height_m, duration_s):

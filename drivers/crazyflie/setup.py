@@ -30,11 +30,16 @@ MASS_PARAM = "ctrlMel.mass"
 MASS_THRUST_PARAM = "ctrlMel.massThrust"
 """Mellinger thrust units per newton: converts ``controller.cmd_thrust`` to newtons."""
 
+RESET_ESTIMATION_PARAM = "kalman.resetEstimation"
+"""Writing 1 restarts the Kalman filter (the firmware clears it once done)."""
+
 VBAT = "pm.vbat"
 SUPERVISOR_INFO = "supervisor.info"
 THRUST_COMMAND = "controller.cmd_thrust"
-STATUS_VARIABLES = (VBAT, SUPERVISOR_INFO, THRUST_COMMAND)
-"""Log variables of the status block: battery (V), supervisor bits, thrust (16-bit units)."""
+POSITION_VARIANCES = ("kalman.varPX", "kalman.varPY", "kalman.varPZ")
+STATUS_VARIABLES = (VBAT, SUPERVISOR_INFO, THRUST_COMMAND, *POSITION_VARIANCES)
+"""Log variables of the status block: battery (V), supervisor bits, thrust (16-bit units),
+the Kalman filter's position variances (m²). 22 bytes: a log block carries at most 26."""
 
 Wait = Callable[[threading.Event], bool]
 """Waits for an event until the connect deadline; False if it did not happen."""
@@ -50,13 +55,14 @@ def wanted_parameters(
     """The parameters to write: the required ones, the mass if the firmware has it, ``extra``.
 
     Raises:
-        SetupError: naming the first parameter the firmware does not have.
+        SetupError: naming the first of them (or of those used later, such as the estimator
+            reset) the firmware does not have.
     """
     wanted = dict(REQUIRED_PARAMS)
     if in_toc(param_toc, MASS_PARAM):
         wanted[MASS_PARAM] = profile.mass_kg
     wanted.update(extra)
-    for name in wanted:
+    for name in (*wanted, RESET_ESTIMATION_PARAM):
         if not in_toc(param_toc, name):
             raise SetupError(f"parameter {name} is not in the firmware's TOC")
     return wanted
@@ -94,13 +100,15 @@ def status_log_config(log_toc: Any, period_s: float) -> Any:
     """A cflib ``LogConfig`` of the status variables the firmware has.
 
     Raises:
-        SetupError: it has none of them.
+        SetupError: it has none of them, or lacks the Kalman filter's variances (the station
+            waits for them to settle before take-off).
     """
     from cflib.crazyflie.log import LogConfig
 
     names = [name for name in STATUS_VARIABLES if in_toc(log_toc, name)]
-    if not names:
-        raise SetupError(f"none of {', '.join(STATUS_VARIABLES)} can be logged")
+    missing = [name for name in POSITION_VARIANCES if name not in names]
+    if missing:
+        raise SetupError(f"log variable {missing[0]} is not in the firmware's TOC")
     config = LogConfig(name="catenary_status", period_in_ms=round(period_s * 1e3))
     for name in names:
         config.add_variable(name)

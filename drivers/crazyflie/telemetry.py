@@ -2,8 +2,9 @@
 
 Nothing here touches cflib or a thread: yaw → quaternion for the full-state setpoint, clamping a
 setpoint into the packet's int16 millimetre range, decoding the supervisor's ``supervisor.info``
-bitfield, converting the controller's thrust command to newtons, and the staleness watchdog
-that tells a dead link from a live one by the age of the last telemetry packet.
+bitfield, converting the controller's thrust command to newtons, the staleness watchdog
+that tells a dead link from a live one by the age of the last telemetry packet, and the test
+that the Kalman filter has settled on the mocap after a reset.
 """
 
 from __future__ import annotations
@@ -107,3 +108,50 @@ class StalenessWatchdog:
         """True once armed and silent for longer than the timeout."""
         last = self._last_s
         return last is not None and self._clock() - last > self.timeout_s
+
+
+class EstimatorSettling:
+    """Whether the onboard Kalman filter has settled on the mocap since its last reset.
+
+    Settled: the largest of its position variances (``kalman.varPX/Y/Z``) stayed below
+    ``threshold_m2`` for ``samples`` log samples in a row, counting only samples that arrived
+    ``ignore_s`` or more after the reset (earlier ones may predate it). cflib's examples wait
+    the same way (variances steady below 1e-3 m²) before take-off.
+
+    Args:
+        clock: monotonic time source (s).
+        threshold_m2: the largest position variance accepted (m²).
+        samples: consecutive samples below it.
+        ignore_s: how long samples after a reset are not trusted (s).
+    """
+
+    def __init__(
+        self,
+        clock: Callable[[], float],
+        threshold_m2: float = 1e-3,
+        samples: int = 5,
+        ignore_s: float = 0.15,
+    ) -> None:
+        self._clock = clock
+        self.threshold_m2 = threshold_m2
+        self.samples = samples
+        self.ignore_s = ignore_s
+        self._reset_s = -math.inf
+        self._below = 0
+
+    def reset(self) -> None:
+        """The filter was (or is about to be) reset: not settled until proven again."""
+        self._reset_s = self._clock()
+        self._below = 0
+
+    def feed(self, variances_m2: Sequence[float]) -> None:
+        """A log sample of the position variances arrived."""
+        if self._clock() - self._reset_s < self.ignore_s:
+            return
+        low = bool(variances_m2) and all(v < self.threshold_m2 for v in variances_m2)
+        self._below = self._below + 1 if low else 0  # (a nan is not below anything)
+
+    @property
+    def settled(self) -> bool:
+        """Enough low-variance samples in a row since the last reset."""
+        return self._below >= self.samples

@@ -2,9 +2,10 @@
 
 Threads touching a :class:`CrazyflieVehicle`:
 
-* the **caller** (the station's asyncio loop): ``send_*``, ``arm``, ``takeoff``, ``land``,
-  ``emergency_stop`` only put mail in the :class:`~drivers.crazyflie.mailbox.Mailbox`;
-  ``status`` reads the latest telemetry snapshot. None of them does I/O or waits.
+* the **caller** (the station's asyncio loop): ``send_*``, ``reset_estimator``, ``arm``,
+  ``takeoff``, ``land``, ``emergency_stop`` only put mail in the
+  :class:`~drivers.crazyflie.mailbox.Mailbox`; ``status`` reads the latest telemetry
+  snapshot. None of them does I/O or waits.
 * the **worker** (one per vehicle, ``cf-<name>``): takes mail and calls cflib's ``send_*``,
   which on a radio link blocks until the radio thread takes the packet (up to 2 s).
 * **cflib's threads**: log data, link statistics and link-loss callbacks; they replace the
@@ -32,6 +33,7 @@ from drivers.crazyflie.mailbox import Mailbox
 from drivers.crazyflie.sender import (
     ARM,
     ESTOP,
+    RESET_ESTIMATOR,
     land_command,
     send_command,
     send_pose,
@@ -40,6 +42,7 @@ from drivers.crazyflie.sender import (
 )
 from drivers.crazyflie.setup import (
     MASS_THRUST_PARAM,
+    POSITION_VARIANCES,
     SUPERVISOR_INFO,
     THRUST_COMMAND,
     VBAT,
@@ -50,6 +53,7 @@ from drivers.crazyflie.setup import (
     write_parameters,
 )
 from drivers.crazyflie.telemetry import (
+    EstimatorSettling,
     StalenessWatchdog,
     SupervisorInfo,
     newtons_per_thrust_unit,
@@ -131,6 +135,7 @@ class CrazyflieVehicle:
         self._mailbox = Mailbox((_SETPOINT, _POSE))
         self._worker: threading.Thread | None = None
         self._watchdog = StalenessWatchdog(settings.stale_after_s, clock)
+        self._settling = EstimatorSettling(clock)
         self._telemetry = _Telemetry()
         self._link = LinkState.CLOSED
         self._state_lock = threading.Lock()
@@ -264,6 +269,8 @@ class CrazyflieVehicle:
 
     def _on_log(self, _timestamp: int, data: Mapping[str, float], _config: object) -> None:
         self._watchdog.feed()
+        with self._state_lock:
+            self._settling.feed([data[name] for name in POSITION_VARIANCES if name in data])
         old = self._telemetry
         thrust = data.get(THRUST_COMMAND)
         bits = data.get(SUPERVISOR_INFO)
@@ -291,6 +298,12 @@ class CrazyflieVehicle:
             self._lose(f"no telemetry for more than {self._watchdog.timeout_s:.2f} s")
 
     # --- commands (caller's thread; never block) ----------------------------------------------
+
+    def reset_estimator(self) -> None:
+        """Restart the Kalman filter; ``estimator_ready`` is False until it settles again."""
+        with self._state_lock:
+            self._settling.reset()
+        self._command(RESET_ESTIMATOR)
 
     def arm(self) -> None:
         """Ask the supervisor to arm the motors."""
@@ -344,6 +357,7 @@ class CrazyflieVehicle:
             thrust_n=telemetry.thrust_n if connected else math.nan,
             link=link,
             locked=info.is_locked,
+            estimator_ready=self._settling.settled,
             extra={
                 "telemetry_age_s": self._watchdog.age_s(),
                 "latency_ms": self._latency_ms,
@@ -382,6 +396,9 @@ class CrazyflieVehicle:
             sent = send_pose(cf, value, self._settings.send_orientation)
         else:
             sent = send_command(cf, value)
+            if value == RESET_ESTIMATOR:  # samples from before the write are not evidence
+                with self._state_lock:
+                    self._settling.reset()
         if not sent:
             self.send_errors += 1
 

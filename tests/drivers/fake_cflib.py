@@ -14,12 +14,20 @@ from typing import Any
 
 from cflib.utils.callbacks import Caller
 
-STATUS = {"pm.vbat": 3.95, "supervisor.info": 0, "controller.cmd_thrust": 0.0}
+STATUS = {
+    "pm.vbat": 3.95,
+    "supervisor.info": 0,
+    "controller.cmd_thrust": 0.0,
+    "kalman.varPX": 1e-5,
+    "kalman.varPY": 1e-5,
+    "kalman.varPZ": 1e-5,
+}
 PARAMS = {
     "stabilizer.controller": 0,
     "stabilizer.estimator": 0,
     "commander.enHighLevel": 0,
     "ctrlMel.mass": 0.029,
+    "kalman.resetEstimation": 0,
 }
 
 

@@ -18,8 +18,10 @@ from hypothesis import strategies as st
 from drivers.base import DriverError
 from drivers.crazyflie import CrazyflieFleet
 from drivers.crazyflie.mailbox import COMMAND, URGENT, Mailbox
+from drivers.crazyflie.setup import POSITION_VARIANCES
 from drivers.crazyflie.telemetry import (
     WIRE_LIMIT,
+    EstimatorSettling,
     StalenessWatchdog,
     SupervisorInfo,
     clamp_wire,
@@ -258,12 +260,21 @@ def test_open_without_a_mass_parameter_skips_it(opened):
     assert "ctrlMel.mass" not in dict(cf.param.writes)
 
 
-@pytest.mark.parametrize("missing", ["stabilizer.controller", "commander.enHighLevel"])
+@pytest.mark.parametrize(
+    "missing", ["stabilizer.controller", "commander.enHighLevel", "kalman.resetEstimation"]
+)
 def test_a_missing_parameter_is_named(missing):
     vehicle, fakes = make_vehicle(params={k: v for k, v in PARAMS.items() if k != missing})
     with pytest.raises(DriverError, match=rf"cf1 \(udp://127.0.0.1:19851\): parameter {missing}"):
         vehicle.open(time.monotonic() + 2.0)
     assert wait_until(lambda: fakes[0].closed)
+
+
+def test_a_firmware_without_the_kalman_variances_is_refused():
+    log_vars = tuple(name for name in STATUS if name != "kalman.varPY")
+    vehicle, _ = make_vehicle(log_vars=log_vars)
+    with pytest.raises(DriverError, match=r"log variable kalman\.varPY is not in the firmware"):
+        vehicle.open(time.monotonic() + 2.0)
 
 
 def test_an_unconfirmed_parameter_times_out_naming_it():
@@ -414,10 +425,44 @@ def test_thrust_uses_the_vehicles_mass_thrust_parameter(opened):
 
 
 def test_missing_log_variables_read_as_unknown(opened):
-    vehicle, cf = opened(log_vars=("supervisor.info",))
+    vehicle, cf = opened(log_vars=("supervisor.info", *POSITION_VARIANCES))
     cf.emit(**{"supervisor.info": 0b10})
     status = vehicle.status()
     assert status.armed and math.isnan(status.battery_v) and math.isnan(status.thrust_n)
+
+
+def test_estimator_reset_is_written_and_ready_only_after_settled_samples(opened):
+    clock = FakeClock()
+    vehicle, cf = opened(clock=clock)
+    settled = {name: 2e-5 for name in POSITION_VARIANCES}
+    vehicle.reset_estimator()
+    assert not vehicle.status().estimator_ready  # at once, before the worker sends it
+    assert wait_until(lambda: ("kalman.resetEstimation", 1) in cf.param.writes)
+    for _ in range(10):
+        cf.emit(**settled)  # within the ignore window: may predate the reset
+    assert not vehicle.status().estimator_ready
+    clock.advance(0.2)
+    for _ in range(4):
+        cf.emit(**settled)
+    assert not vehicle.status().estimator_ready
+    cf.emit(**settled)
+    assert vehicle.status().estimator_ready
+
+
+def test_estimator_settling_needs_consecutive_low_samples():
+    clock = FakeClock()
+    settling = EstimatorSettling(clock, threshold_m2=1e-3, samples=3, ignore_s=0.1)
+    settling.reset()
+    clock.advance(0.11)
+    for worst in (1e-4, 1e-4, 5e-3, 1e-4, 1e-4):
+        settling.feed((1e-6, worst, 1e-6))
+        assert not settling.settled  # the 5e-3 sample starts the count again
+    settling.feed((1e-4, 1e-4, 9.9e-4))
+    assert settling.settled
+    settling.feed((1e-4, math.nan, 1e-4))  # not a number is not evidence
+    assert not settling.settled
+    settling.reset()
+    assert not settling.settled
 
 
 def test_staleness_marks_the_link_lost_after_the_timeout(opened):

@@ -147,6 +147,27 @@ def test_connect_sets_the_parameters_and_caches_the_tocs(connected, tmp_path):
     )
 
 
+def test_estimators_settle_on_forwarded_mocap_and_a_reset_unsettles_them(connected):
+    lab, fleet = connected
+
+    def ready() -> set[bool]:
+        return {s.estimator_ready for s in fleet.status().values()}
+
+    def variance(name: str) -> float:
+        return lab.call(lambda: lab.emulators[name].telemetry()["kalman.varPX"])
+
+    assert ready() == {False}  # booted without mocap
+    Streamer(lab, fleet).run(1.0, lambda _t: {})
+    assert ready() == {True}
+    fleet.reset_estimators()
+    assert ready() == {False}
+    time.sleep(0.5)  # no mocap: the filters stay at their reset uncertainty
+    assert ready() == {False}
+    assert min(variance(name) for name in VEHICLES) >= 1.0
+    Streamer(lab, fleet).run(1.0, lambda _t: {})
+    assert ready() == {True}
+
+
 def test_status_on_the_ground(connected):
     lab, fleet = connected
     statuses = fleet.status()

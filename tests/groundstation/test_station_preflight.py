@@ -1,0 +1,123 @@
+"""Before arming, the station resets the onboard estimators and waits on the ground for them.
+
+The simulated lab's fleet estimates from the exact state; here it is wrapped so that its
+vehicles report their estimators settled only after some forwarded mocap frames (or never),
+as a Crazyflie's Kalman filter does.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+from pathlib import Path
+
+import pytest
+
+from drivers.sim import SimBackend, SimFleet
+from groundstation.mission import load_mission
+from groundstation.state_machine import State
+from groundstation.station import ESTIMATOR_SETTLE_TIMEOUT_S, Outcome, Station, TickReport
+from groundstation.types import MocapFrame, VehicleStatus
+
+pytestmark = pytest.mark.slow
+
+MISSIONS = Path(__file__).resolve().parents[2] / "missions"
+
+
+class SettlingFleet(SimFleet):
+    """A simulated fleet whose estimators settle after ``frames`` forwarded frames since reset."""
+
+    def __init__(self, fleet: SimFleet, frames: int | None) -> None:
+        super().__init__(fleet._lab)
+        self.frames_to_settle = frames
+        self.forwarded_since_reset: int | None = None
+        self.resets = 0
+        self.calls: list[str] = []
+
+    def reset_estimators(self) -> None:
+        self.resets += 1
+        self.calls.append("reset")
+        self.forwarded_since_reset = 0
+
+    def arm(self) -> None:
+        self.calls.append("arm")
+        super().arm()
+
+    def forward_mocap(self, frame: MocapFrame) -> None:
+        if self.forwarded_since_reset is not None:
+            self.forwarded_since_reset += 1
+
+    def status(self) -> dict[str, VehicleStatus]:
+        count, needed = self.forwarded_since_reset, self.frames_to_settle
+        ready = count is not None and needed is not None and count >= needed
+        return {
+            name: dataclasses.replace(status, estimator_ready=ready)
+            for name, status in super().status().items()
+        }
+
+
+def fly(frames: int | None, during=None) -> tuple[Station, SettlingFleet, list[TickReport]]:
+    mission = load_mission(MISSIONS / "hover.yaml").mission
+    backend = SimBackend(mission, seed=3, speed=None)
+    fleet = SettlingFleet(backend.fleet, frames)
+    station = Station(mission, fleet, backend.mocap)
+    reports: list[TickReport] = []
+
+    def tick(report: TickReport) -> None:
+        reports.append(report)
+        if during is not None:
+            during(station, fleet, report)
+
+    station.tick_subscribers.append(tick)
+    try:
+        station.result = asyncio.run(station.run())
+    finally:
+        backend.close()
+    return station, fleet, reports
+
+
+def preflight(reports: list[TickReport]) -> list[TickReport]:
+    return [r for r in reports if r.state == State.PREFLIGHT.value]
+
+
+def test_arms_only_once_the_estimators_have_settled():
+    station, fleet, reports = fly(frames=30)
+    assert fleet.calls[:2] == ["reset", "arm"] and fleet.resets == 1
+    ground = preflight(reports)
+    assert len(ground) == 30  # one tick per forwarded frame until the 30th
+    assert reports[: len(ground)] == ground  # the first ticks of the flight
+    for report in ground:
+        assert not any(s.armed for s in report.statuses.values())
+        assert report.setpoints == {}
+    assert station.result.outcome is Outcome.COMPLETED
+
+
+def test_an_estimator_that_never_settles_ends_the_flight_before_take_off():
+    station, fleet, reports = fly(frames=None)
+    result = station.result
+    assert result.outcome is Outcome.FAILED
+    assert "onboard estimator of cf1, cf2 did not settle" in result.reason
+    assert "arm" not in fleet.calls
+    ground = preflight(reports)
+    assert len(ground) == len(reports)
+    rate_hz = 120
+    assert len(ground) == pytest.approx(ESTIMATOR_SETTLE_TIMEOUT_S * rate_hz, abs=2)
+    assert not any(s.armed for r in reports for s in r.statuses.values())
+
+
+def test_a_stop_or_a_lost_link_during_preflight_ends_it():
+    def stop(station: Station, _fleet: SettlingFleet, report: TickReport) -> None:
+        if report.frame.index == 10:
+            station.request_stop("interrupted by the user")
+
+    station, fleet, _ = fly(frames=None, during=stop)
+    assert station.result.outcome is Outcome.INTERRUPTED and "arm" not in fleet.calls
+
+    def lose(_station: Station, fleet: SettlingFleet, report: TickReport) -> None:
+        if report.frame.index == 10:
+            fleet.lose_link("cf2")
+
+    station, fleet, _ = fly(frames=None, during=lose)
+    assert station.result.outcome is Outcome.ABORTED
+    assert station.result.reason == "link lost before take-off: cf2"
+    assert "arm" not in fleet.calls
