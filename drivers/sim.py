@@ -121,9 +121,8 @@ class SimMocap(MocapSource):
                 self._wall_start = time.perf_counter() - frame.time_s / self._speed
             lateness = time.perf_counter() - (self._wall_start + frame.time_s / self._speed)
             if lateness > 0:
-                # The station was still busy when this frame was due.
-                period = 1.0 / self._lab.mission.mocap.rate_hz / self._speed
-                self.missed_frames += int(lateness // period)
+                # The station was still busy when this frame was due; no sleep until caught up.
+                self.missed_frames += 1
                 await asyncio.sleep(0)
             else:
                 await asyncio.sleep(-lateness)

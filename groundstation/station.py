@@ -192,6 +192,7 @@ class Station:
                 self.recorder, success=False, wall_time_s=time.perf_counter() - wall_start
             )
             return FlightResult(*refused, metrics)
+        wall_start = time.perf_counter()  # the flight's own wall time: not the wait on the ground
         self.fleet.arm()
         index, runner = 0, None
         outcome, reason = Outcome.COMPLETED, "every step done"

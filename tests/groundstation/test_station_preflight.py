@@ -2,7 +2,8 @@
 
 The simulated lab's fleet estimates from the exact state; here it is wrapped so that its
 vehicles report their estimators settled only after some forwarded mocap frames (or never),
-as a Crazyflie's Kalman filter does.
+as a Crazyflie's Kalman filter does. The time spent on the ground is not the flight's: the
+real-time factor counts from the arming.
 """
 
 from __future__ import annotations
@@ -121,3 +122,26 @@ def test_a_stop_or_a_lost_link_during_preflight_ends_it():
     assert station.result.outcome is Outcome.ABORTED
     assert station.result.reason == "link lost before take-off: cf2"
     assert "arm" not in fleet.calls
+
+
+def test_the_real_time_factor_counts_the_flight_not_the_wait_on_the_ground():
+    speed, start_at_s = 1.5, 6.0  # (on the ground the lab runs at about 2x real time)
+    mission = load_mission(MISSIONS / "hover.yaml").mission
+    backend = SimBackend(mission, seed=3, speed=speed)
+    station = Station(mission, backend.fleet, backend.mocap, wait_for_start=True)
+
+    def operate(report: TickReport) -> None:
+        if report.state == State.WAITING.value and report.frame.time_s >= start_at_s:
+            station.request_start()
+        elif report.step == 1:  # take-off done: land
+            station.request_stop("seen enough")
+
+    station.tick_subscribers.append(operate)
+    try:
+        result = asyncio.run(station.run())
+    finally:
+        backend.close()
+    assert result.outcome is Outcome.INTERRUPTED
+    # Paced at 1.5x real time; counting the 4 s of wall time waited for the start would bring
+    # the factor under 1.
+    assert result.metrics.real_time_factor == pytest.approx(speed, rel=0.1)
