@@ -44,6 +44,7 @@ from groundstation.mission.plan import (
     vehicle_profiles,
 )
 from groundstation.mission.schema import Mission
+from groundstation.mission.semantics import pull_warnings
 from groundstation.mocap.source import MocapSource
 from groundstation.safety import (
     SafetyAction,
@@ -406,6 +407,9 @@ class Station:
         switched = switch_action(self.mission, step, here)
         words = f"switched to {switched.action} by the operator"
         self._emit(Transition(now, step.index, step.action, runner.state, words))
+        for doubt in pull_warnings(switched, self.limits.min_altitude_m):
+            words = f"the switched {switched.action} may fail here: {doubt}"
+            self._emit(Transition(now, step.index, step.action, runner.state, words, True))
         self._record_phase(runner, phase_start, now, False)
         self.plan = (*self.plan[: step.index], switched, *self.plan[step.index + 1 :])
         self.held = self._hold_requested = False

@@ -181,7 +181,7 @@ def physics_warnings(loaded: LoadedMission) -> list[Finding]:
             message = f"below the {floor:g} m minimum altitude"
             found.append(loaded.warning((*path, "height_m"), message))
         if step.budget is not None:
-            found.extend(loaded.warning(path, message) for message in _pull_warnings(step, floor))
+            found.extend(loaded.warning(path, message) for message in pull_warnings(step, floor))
         if isinstance(spec, DragStep) and step.box_path is not None:
             start = step.box_path.sample(0.0).position
             offset = math.hypot(start[0] - step.box_start.x_m, start[1] - step.box_start.y_m)
@@ -206,8 +206,8 @@ def physics_warnings(loaded: LoadedMission) -> list[Finding]:
     return found
 
 
-def _pull_warnings(step: PlannedStep, floor_m: float) -> Iterator[str]:
-    """What the pull budget says about a drag or roll step."""
+def pull_warnings(step: PlannedStep, floor_m: float) -> Iterator[str]:
+    """What the pull budget says about a drag or roll step (for the checker and the switch)."""
     budget = step.budget
     assert budget is not None
     mu = f"μ = {step.friction:g}"

@@ -491,3 +491,24 @@ def test_emergency_stop_mid_flight_cuts_the_motors() -> None:
     assert max(-min(t.vehicles[n].velocity[2] for n in VEHICLES) for _, t in after) > 1.5
     assert max(heights(flight.truth)) < ON_FLOOR_M  # fell to the floor
     assert all(status.locked for status in flight.final_status.values())
+
+
+def test_switch_to_roll_on_a_slippery_floor_warns_that_the_box_slides_first() -> None:
+    def operate(flight: Flight, report: TickReport, truth: Truth) -> None:
+        if report.action == "drag" and report.state == "action":
+            flight.once("action")
+            if report.frame.time_s >= flight.marks["action"] + 0.5 and flight.once("switch"):
+                flight.station.request_switch()
+        if report.action == "roll" and flight.once("stop"):
+            flight.station.request_stop("seen enough")
+
+    flight = Flight("drag_semicircle", during=operate)
+    switched = flight.station.plan[1]
+    assert switched.action == "roll" and switched.budget is not None
+    budget = switched.budget
+    assert budget.to_slide_n < budget.to_tip_n  # μ = 0.2: the physics says it slides
+    warnings = [t for t in flight.transitions if t.warning and "switched roll" in t.reason]
+    assert len(warnings) == 1, flight.reasons()
+    reason = warnings[0].reason
+    assert f"slides ({budget.to_slide_n:.2f} N) before it tips ({budget.to_tip_n:.2f} N)" in reason
+    assert f"μ = {switched.friction:g}" in reason and reason.endswith("drag it")
