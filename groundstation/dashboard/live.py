@@ -182,11 +182,12 @@ class LiveDashboard:
     def _update_controls(self, report: TickReport) -> None:
         over = self._finished is not None
         waiting = report.state == State.WAITING.value
+        grounded = waiting or report.state == State.PREFLIGHT.value  # nothing to hold or switch
         _set(self._start, "disabled", over or not waiting)
         _set(self._hold, "label", "Resume" if report.held else "Hold")
-        _set(self._hold, "disabled", over or waiting)
+        _set(self._hold, "disabled", over or grounded)
         _set(self._land, "disabled", over)
-        _set(self._switch, "disabled", over or waiting or report.action not in BOX_ACTIONS)
+        _set(self._switch, "disabled", over or grounded or report.action not in BOX_ACTIONS)
         _set(self._estop, "disabled", over)
         if self._finished is not None:
             result = self._finished

@@ -291,6 +291,17 @@ def test_waiting_on_the_ground_only_start_land_and_stop_are_offered(live: Live) 
     }
 
 
+def test_in_preflight_only_land_and_stop_are_offered(live: Live) -> None:
+    live.dashboard._update_controls(_report(action="drag", state="preflight"))
+    assert _enabled(live) == {
+        "start": False,
+        "hold": False,
+        "land": True,
+        "switch": False,
+        "estop": True,
+    }
+
+
 def test_flying_a_hover_step_start_and_switch_are_disabled(live: Live) -> None:
     for action in ("takeoff", "move", "hold"):
         live.dashboard._update_controls(_report(action=action, state="flying"))
