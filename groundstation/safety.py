@@ -23,7 +23,7 @@ import numpy as np
 
 from groundstation.formation import clamp_span
 from groundstation.mission.schema import Mission
-from groundstation.types import BOX, VEHICLES, LinkState, Setpoint
+from groundstation.types import BOX, VEHICLES, LinkState, Setpoint, vector
 
 _AXES = "xyz"
 _SPAN_TOLERANCE_M = 1e-9
@@ -249,18 +249,29 @@ def _squeeze(one: list[float], other: list[float], unit: list[float], step: floa
         other[axis] -= step * along * unit[axis]
 
 
-def hold_setpoints(last: Mapping[str, Setpoint]) -> dict[str, Setpoint]:
+def hold_setpoints(
+    last: Mapping[str, Setpoint],
+    feedforward_m_s2: Mapping[str, np.ndarray] | None = None,
+) -> dict[str, Setpoint]:
     """Setpoints that hold position: the same positions and yaw, no motion.
 
     Args:
         last: the setpoints last sent, by vehicle name.
+        feedforward_m_s2: by vehicle name, the acceleration that cancels the cable's pull
+            (−F/m, world); without it a loaded quad sags under the cable until its
+            controller's integrator catches up.
 
     Returns:
-        By vehicle name: the same position (m) and yaw (rad), zero velocity, acceleration and
-        yaw rate.
+        By vehicle name: the same position (m) and yaw (rad), zero velocity and yaw rate, the
+        feed-forward (or zero) acceleration.
     """
+    feedforward = feedforward_m_s2 or {}
     return {
-        name: Setpoint(position=setpoint.position, yaw_rad=setpoint.yaw_rad)
+        name: Setpoint(
+            position=setpoint.position,
+            acceleration=vector(feedforward.get(name, (0.0, 0.0, 0.0))),
+            yaw_rad=setpoint.yaw_rad,
+        )
         for name, setpoint in last.items()
     }
 

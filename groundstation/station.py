@@ -365,7 +365,7 @@ class Station:
     def _operate(self, runner: StepRunner, verdict: SafetyVerdict, now: float) -> Command:
         """This tick's command when no abort is under way: hold or fly the step."""
         if verdict.action is SafetyAction.HOLD:
-            return Command(hold_setpoints(self._last_setpoints))
+            return Command(hold_setpoints(self._last_setpoints, self._cable_feedforward()))
         if self._hold_requested != self.held:
             self.held = self._hold_requested
             words = "held by the operator" if self.held else "resumed by the operator"
@@ -383,13 +383,29 @@ class Station:
     def _hold_here(self, now: float) -> dict[str, Setpoint]:
         """Hold the last setpoints, or where the vehicles are (during a high-level command)."""
         if self._last_setpoints:
-            return hold_setpoints(self._last_setpoints)
-        held = {}
+            return hold_setpoints(self._last_setpoints, self._cable_feedforward())
+        here = {}
         for name in VEHICLES:
             state = self.estimator.vehicle(name, now)
             if state is not None:
-                held[name] = Setpoint(vector(state.position), yaw_rad=state.yaw_rad)
-        return held
+                here[name] = Setpoint(vector(state.position), yaw_rad=state.yaw_rad)
+        return hold_setpoints(here, self._cable_feedforward())
+
+    def _cable_feedforward(self) -> dict[str, np.ndarray]:
+        """Per quad, the vertical part of −F/m of the estimated cable force (m/s²), for holds.
+
+        It keeps a held quad at its height under the cable's weight and downward pull; the
+        horizontal part is left out: fed forward against a box it would keep dragging it.
+        None when the mission turns tension feed-forward off.
+        """
+        if not self.mission.controller.tension_feedforward:
+            return {}
+        feedforward = {}
+        for name, mass in zip(VEHICLES, self.flight.masses_kg, strict=True):
+            force = self.estimator.cable_force(name)
+            if force is not None:
+                feedforward[name] = np.array([0.0, 0.0, -force[2] / mass])
+        return feedforward
 
     def _switch(
         self, runner: StepRunner, phase_start: float, now: float

@@ -316,6 +316,14 @@ def test_hold_setpoints_keep_position_and_yaw_without_motion() -> None:
         assert sp.yaw_rate_rad_s == 0.0
 
 
+def test_hold_setpoints_carry_only_the_cable_feedforward_given() -> None:
+    last = {"cf1": setpoint((0.1, 0.2, 0.3), (1, 2, 3), (4, 5, 6)), "cf2": setpoint((1, 1, 1))}
+    held = hold_setpoints(last, {"cf1": np.array([0.5, 0.0, 1.2])})
+    np.testing.assert_array_equal(held["cf1"].acceleration, [0.5, 0.0, 1.2])  # not (4, 5, 6)
+    np.testing.assert_array_equal(held["cf1"].velocity, [0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(held["cf2"].acceleration, [0.0, 0.0, 0.0])
+
+
 # --------------------------------------------------------------------------------------------
 # supervisor
 

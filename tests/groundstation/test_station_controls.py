@@ -259,8 +259,8 @@ def test_hold_stops_a_move_in_place_and_resume_finishes_it() -> None:
     at_hold = flight.truths[first]
     assert min(np.linalg.norm(at_hold.vehicles[n].velocity) for n in VEHICLES) > 0.1
     # ... and stopped within a few cm of where they were, then stayed still. (Measured: 3.4 cm
-    # at most, of which ~2 cm is the cable pulling them in and down: the hold setpoints keep
-    # the position but not the cable feed-forward; without the hold they would go 0.4 m on.)
+    # at most, ~1.5 cm of it the cable pulling them inward: the hold feeds forward only the
+    # cable's vertical pull; without the hold they would go 0.4 m on.)
     drift = excursions(flight, first, last)
     assert drift.max() < 0.04
     assert_still(flight, last)
@@ -270,6 +270,11 @@ def test_hold_stops_a_move_in_place_and_resume_finishes_it() -> None:
         for name in VEHICLES:
             assert np.array_equal(setpoints[name].position, held_setpoints[0][name].position)
             assert not setpoints[name].velocity.any()
+    # At the held height: the feed-forward carries the cable's weight (measured: within 3 mm;
+    # without it they sagged 1.7 cm).
+    for name in VEHICLES:
+        held_z = held_setpoints[-1][name].position[2]
+        assert flight.truths[last].vehicles[name].position[2] == pytest.approx(held_z, abs=0.006)
 
     held = [t for t in flight.transitions if t.reason == "held by the operator"]
     resumed = [t for t in flight.transitions if t.reason == "resumed by the operator"]
