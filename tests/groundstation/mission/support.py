@@ -1,0 +1,117 @@
+"""Helpers of the mission-file tests: shipped texts, edits, line lookups, result checks.
+
+Malformed files are made by editing a shipped mission's text (or from small inline YAML), and
+every expected line number is derived from the text that was written, never typed in.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from groundstation.mission import LoadedMission, parse_mission
+
+ROOT = Path(__file__).resolve().parents[3]
+MISSIONS = ROOT / "missions"
+SHIPPED = sorted([*MISSIONS.glob("*.yaml"), *MISSIONS.glob("*.yml")])
+
+
+# --------------------------------------------------------------------------------------------
+# helpers
+
+
+def mission_text(name: str) -> str:
+    """The text of a shipped mission."""
+    return (MISSIONS / f"{name}.yaml").read_text(encoding="utf-8")
+
+
+def edit(text: str, old: str, new: str) -> str:
+    """``text`` with its one occurrence of ``old`` replaced by ``new``."""
+    assert text.count(old) == 1, f"{old!r} occurs {text.count(old)} times"
+    return text.replace(old, new)
+
+
+def line_of(text: str, needle: str, after: int = 0) -> int:
+    """1-based number of the first line below line ``after`` that contains ``needle``."""
+    for number, line in enumerate(text.splitlines(), start=1):
+        if number > after and needle in line:
+            return number
+    raise AssertionError(f"{needle!r} not found below line {after}")
+
+
+def step_line(text: str, index: int) -> int:
+    """Line of the ``- action:`` that opens plan step ``index``."""
+    line = line_of(text, "plan:")
+    for _ in range(index + 1):
+        line = line_of(text, "- action:", after=line)
+    return line
+
+
+def first_content_line(text: str) -> int:
+    """Line of the first thing that is neither blank nor a comment."""
+    for number, line in enumerate(text.splitlines(), start=1):
+        if line.strip() and not line.lstrip().startswith("#"):
+            return number
+    raise AssertionError("no content")
+
+
+def last_line(text: str) -> int:
+    """Number of the file's last line."""
+    return len(text.splitlines())
+
+
+@dataclass(frozen=True)
+class Result:
+    """What `catenary check` did with one file."""
+
+    code: int
+    out: str
+    err: str
+    file: str
+
+
+Check = Callable[..., Result]
+
+
+def assert_error(result: Result, line: int | None, path: str, *fragments: str) -> str:
+    """Exit 2, nothing on stdout, and exactly ``error: FILE:LINE: path: …`` on stderr."""
+    assert result.code == 2, (result.code, result.out, result.err)
+    assert result.out == ""
+    assert result.err.endswith("\n"), repr(result.err)
+    lines = result.err.splitlines()
+    assert len(lines) == 1, f"stderr is not one line: {result.err!r}"
+    where = result.file if line is None else f"{result.file}:{line}"
+    prefix = f"error: {where}: {path}: " if path else f"error: {where}: "
+    assert lines[0].startswith(prefix), f"\n  got      {lines[0]!r}\n  expected {prefix!r}…"
+    message = lines[0][len(prefix) :]
+    assert message.strip(), "the error says nothing"
+    for fragment in fragments:
+        assert fragment in message, f"{fragment!r} not in {message!r}"
+    return message
+
+
+def assert_warnings(result: Result, *expected: tuple[int, str, str]) -> None:
+    """Exit 0 with exactly the expected ``warning: FILE:LINE: path: …`` lines, then ``ok:``."""
+    assert result.code == 0, result.err
+    assert result.err == ""
+    lines = result.out.splitlines()
+    warnings = [line for line in lines if line.startswith("warning:")]
+    assert len(warnings) == len(expected), warnings
+    for warning, (line, path, fragment) in zip(warnings, expected, strict=True):
+        prefix = f"warning: {result.file}:{line}: {path}: "
+        assert warning.startswith(prefix), f"\n  got      {warning!r}\n  expected {prefix!r}…"
+        assert fragment in warning[len(prefix) :], warning
+    count = f"{len(expected)} warning" + ("" if len(expected) == 1 else "s")
+    assert lines[-1] == f"ok: {result.file} is valid ({count})"
+
+
+def loaded(text: str) -> LoadedMission:
+    """Parse mission text that must be valid."""
+    return parse_mission(text, "test.yaml")
+
+
+HOVER = mission_text("hover")
+DRAG = mission_text("drag_semicircle")
+DRAG_ROLL = mission_text("drag_then_roll")
+ROLL = mission_text("roll")
