@@ -396,7 +396,7 @@ class Station:
 
         It keeps a held quad at its height under the cable's weight and downward pull; the
         horizontal part is left out: fed forward against a box it would keep dragging it.
-        None when the mission turns tension feed-forward off.
+        Empty when the mission turns tension feed-forward off.
         """
         if not self.mission.controller.tension_feedforward:
             return {}
