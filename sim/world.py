@@ -30,6 +30,8 @@ CABLE_ROLLING_FRICTION_M = 0.005
 QUAD_HALF_HEIGHT_M = 0.015
 _TILE_THICKNESS_M = 0.05
 _SEGMENT_INERTIA_FACTOR = 100.0
+CABLE_JOINT_DAMPING_N_M_S = 1e-4
+"""Damping of the cable's ball joints (N·m·s/rad): the cable's internal (bending) friction."""
 _FLOOR_MARGIN_M = 1.0
 
 
@@ -258,6 +260,14 @@ def _build_robot(
             rollingFriction=CABLE_ROLLING_FRICTION_M,
             localInertiaDiagonal=[spin, spin, spin],
             physicsClientId=client,
+        )
+    # A quad dropped onto the floor from 0.65–0.8 m whipped the cable: segments spun at 80 rad/s,
+    # cf2 sank into the floor, and the contact's recovery pumped energy in until the chain
+    # flew tens of metres (2 of 38 drops from 0.6–1.5 m). A little joint damping (a segment's
+    # swing decays in ≈0.2 s) stops it (0 of 38); it does not change the hanging shape.
+    for joint in range(links):
+        pybullet.changeDynamics(
+            robot, joint, jointDamping=CABLE_JOINT_DAMPING_N_M_S, physicsClientId=client
         )
     for link, profile in ((-1, cf1), (segments, cf2)):
         pybullet.changeDynamics(

@@ -4,6 +4,7 @@ thrust, and the quasi-static tip-versus-slide limits of the box."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pybullet
@@ -17,12 +18,15 @@ from groundstation.box import (
 )
 from groundstation.catenary import solve_catenary
 from groundstation.constants import GRAVITY_M_S2
+from groundstation.mission import load_mission
+from sim.lab import SimLab
 from sim.onboard import FullState
 from tests.sim.conftest import BOX, make_mission, wrapped_start, zoned_mission
 
 pytestmark = pytest.mark.slow
 
 HEIGHT = 0.8
+MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 
 
 def hold(lab, targets, duration_s: float, feedforward=((0, 0, 0), (0, 0, 0))) -> None:
@@ -178,3 +182,34 @@ def test_box_friction_limit_on_the_floor_and_in_zones(build_lab, box_x, mu, push
     else:
         expected = 0.5 * (force - mu * weight) / BOX.mass_kg * duration**2
         assert moved == pytest.approx(expected, rel=0.1)
+
+
+@pytest.mark.parametrize("height", [0.65, 0.8])
+def test_a_quad_dropped_by_its_emergency_stop_lands_and_the_lab_stays_sane(height) -> None:
+    # These two drops (hover lab, seed 1, cf1 alone) whipped the cable into a numerical
+    # blow-up before the cable's joints were damped: cf2 sank through the floor and the chain
+    # flew tens of metres.
+    mission = load_mission(MISSIONS / "hover.yaml").mission
+    lab = SimLab(mission, seed=1)
+    try:
+        starts = {name: lab.truth().vehicles[name].position.copy() for name in ("cf1", "cf2")}
+        cf1 = lab.vehicle("cf1")
+        cf1.arm()
+        cf1.takeoff(height, 1.5)
+        for _ in range(300):
+            lab.step_to_next_frame()
+        assert lab.truth().vehicles["cf1"].position[2] > height - 0.1
+        cf1.emergency_stop()
+        lowest = math.inf
+        for _ in range(360):
+            lab.step_to_next_frame()
+            truth = lab.truth()
+            lowest = min(lowest, float(truth.cable_points[:, 2].min()))
+            lowest = min(lowest, *(float(v.position[2]) for v in truth.vehicles.values()))
+        assert lowest > -0.01  # nothing sank through the floor
+        for name, vehicle in truth.vehicles.items():
+            assert vehicle.position[2] == pytest.approx(0.015, abs=0.01), name  # on the floor
+            assert np.linalg.norm((vehicle.position - starts[name])[:2]) < 0.5, name
+            assert np.linalg.norm(vehicle.velocity) < 0.05, name
+    finally:
+        lab.close()
