@@ -140,7 +140,6 @@ class Plots:
     def __init__(self, gui: viser.GuiApi) -> None:
         self._columns = [[COLUMNS.index(key) for key, *_ in lines] for _, lines in _PLOTS]
         self._fills = [lines[1][0].startswith("desired") for _, lines in _PLOTS]
-        empty = np.zeros(0)
         self._handles = []
         for title, lines in _PLOTS:
             series = (
@@ -149,10 +148,14 @@ class Plots:
             )
             self._handles.append(
                 gui.add_uplot(
-                    data=(empty,) * (len(lines) + 1),
+                    data=placeholder(0.0, len(lines)),
                     series=series,
                     title=title,
                     scales={"x": uplot.Scale(time=False, auto=True)},
+                    # Room for labels such as "-0.058" (the default width cut their sign off)
+                    # and for the top label.
+                    axes=(uplot.Axis(), uplot.Axis(size=62)),
+                    padding=(12, 12, 0, 0),
                     aspect=2.0,
                 )
             )
@@ -167,4 +170,17 @@ class Plots:
             # uPlot cannot take NaN (its ranges go NaN): plot the rows where every series of
             # the chart is known.
             known = np.all(np.isfinite(series), axis=0)
-            handle.data = (window[0][known], *series[:, known])
+            if known.any():
+                handle.data = (window[0][known], *series[:, known])
+            else:
+                handle.data = placeholder(end_s, len(series))
+
+
+def placeholder(time_s: float, lines: int) -> tuple[np.ndarray, ...]:
+    """What a chart with nothing to show is given: one row at ``time_s``, every value unknown.
+
+    Never no rows: a uPlot chart that once had none stays blank in the browser for good (even
+    when rows come later; measured with viser 1.1), whereas unknown values draw nothing
+    and leave it working.
+    """
+    return (np.array([float(time_s)]), *(np.array([math.nan]) for _ in range(lines)))

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import math
+import socket
 
 import numpy as np
 import pytest
 
 from groundstation.dashboard.model import DashboardFrame, QuadView
-from groundstation.dashboard.plots import COLUMNS, SAMPLE_PERIOD_S, PlotHistory, sample_of
+from groundstation.dashboard.plots import COLUMNS, SAMPLE_PERIOD_S, PlotHistory, Plots, sample_of
+from groundstation.dashboard.server import start_server, stop_server
 
 COLUMN = {name: index for index, name in enumerate(COLUMNS)}
 _LEVEL = np.array([0.0, 0.0, 0.0, 1.0])
@@ -176,3 +178,30 @@ def test_keep_s_drops_old_rows_and_keeps_the_recent_ones() -> None:
             rows[rows >= t - keep_s], [s for s in times if t - keep_s <= s <= t]
         )
     assert len(history) < len(times) / 4
+
+
+def test_a_chart_with_nothing_known_gets_one_unknown_row_never_none() -> None:
+    # (A uPlot chart given no rows stays blank in the browser even once rows come.)
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    server = start_server("127.0.0.1", port)
+    try:
+        plots = Plots(server.gui)
+        for handle in plots._handles:  # before any row
+            assert all(len(column) == 1 for column in handle.data)
+        history = PlotHistory()
+        for i in range(10):  # the box tracked, no reference yet: no error known
+            row = list(_row(i * SAMPLE_PERIOD_S, 0.5))
+            row[COLUMN["position_error"]] = row[COLUMN["yaw_error"]] = math.nan
+            history.add(tuple(row))
+        end = 9 * SAMPLE_PERIOD_S
+        plots.show(history, end)
+        error_chart = plots._handles[3]
+        assert error_chart.data[0].tolist() == [end]
+        assert all(math.isnan(column[0]) for column in error_chart.data[1:])
+        heights = plots._handles[4]
+        assert len(heights.data[0]) == history.window(end).shape[1] > 1
+        assert np.isfinite(heights.data[1]).all()
+    finally:
+        stop_server(server)
