@@ -65,6 +65,8 @@ class State(Enum):
     TAKING_OFF = "taking_off"
     FLYING = "flying"
     LANDING = "landing"
+    STOPPED = "stopped"
+    """Motors cut by the emergency stop."""
     FREE = "free"
     INITIAL_CONTACT = "initial_contact"
     ACTION = "action"

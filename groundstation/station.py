@@ -103,7 +103,7 @@ class TickReport:
     contact: ContactGeometry | None
     in_contact: bool
     cable_tension_n: dict[str, float]
-    """Estimated cable tension at each quad (N); nan until the thrust is known."""
+    """Estimated cable tension at each quad (N); nan until the thrust is known and on the floor."""
     held: bool = False
     """The operator holds the vehicles in place."""
 
@@ -198,6 +198,7 @@ class Station:
         index, runner = 0, None
         outcome, reason = Outcome.COMPLETED, "every step done"
         abort_until: float | None = None
+        ending: State | None = None  # what the vehicles do once aborting: landing or stopped
         phase_start = 0.0
         while True:
             frame = await self.mocap.next_frame()
@@ -234,8 +235,10 @@ class Station:
                     )
                     if verdict.action is SafetyAction.EMERGENCY_STOP:
                         self.fleet.emergency_stop()
+                        ending = State.STOPPED
                     else:
                         self.fleet.land(ABORT_LAND_S)
+                        ending = State.LANDING
                 else:
                     self._note_safety_hold(now, runner, verdict)
                     if self._switch_requested:
@@ -245,7 +248,7 @@ class Station:
             self.fleet.forward_mocap(frame)
             compute_ms = (time.perf_counter() - started) * 1e3
             self._record_tick(frame, runner, index, compute_ms)
-            self._publish(frame, runner, sent, statuses, compute_ms)
+            self._publish(frame, runner, sent, statuses, compute_ms, ending)
             if abort_until is not None:
                 if now >= abort_until:
                     break
@@ -257,6 +260,7 @@ class Station:
                     reason += runner.reason
                     abort_until = now + ABORT_WAIT_S
                     self.fleet.land(ABORT_LAND_S)
+                    ending = State.LANDING
                     continue
                 index += 1
                 runner = None
@@ -357,7 +361,7 @@ class Station:
             self.estimator.box(frame.time_s),
             None,
             False,
-            self._tensions(),
+            self._tensions(statuses),
         )
         for subscriber in self.tick_subscribers:
             subscriber(report)
@@ -442,11 +446,17 @@ class Station:
             Transition(now, runner.step.index, runner.step.action, runner.state, words, holding)
         )
 
-    def _tensions(self) -> dict[str, float]:
+    def _tensions(self, statuses: dict[str, VehicleStatus]) -> dict[str, float]:
+        """Estimated cable tension per quad (N); nan while it is not flying (the floor then
+        carries what the estimate would count as the cable's pull)."""
         tensions = {}
         for name in VEHICLES:
             force = self.estimator.cable_force(name)
-            tensions[name] = math.nan if force is None else float(np.linalg.norm(force))
+            status = statuses.get(name)
+            flying = status is not None and status.flying
+            tensions[name] = (
+                math.nan if force is None or not flying else float(np.linalg.norm(force))
+            )
         return tensions
 
     def _publish(
@@ -456,20 +466,23 @@ class Station:
         sent: dict[str, Setpoint],
         statuses: dict[str, VehicleStatus],
         compute_ms: float,
+        ending: State | None,
     ) -> None:
+        """Publish a flying tick; once aborting, its state is ``ending`` and no reference."""
+        aborting = ending is not None
         report = TickReport(
             frame,
             runner.step.index,
             runner.step.action,
-            runner.state.value,
+            runner.state.value if ending is None else ending.value,
             sent,
             statuses,
             compute_ms,
-            runner.desired_box(),
+            None if aborting else runner.desired_box(),
             self.estimator.box(frame.time_s),
             runner.step.contact,
-            runner.state in (State.INITIAL_CONTACT, State.ACTION),
-            self._tensions(),
+            not aborting and runner.state in (State.INITIAL_CONTACT, State.ACTION),
+            self._tensions(statuses),
             self.held,
         )
         for subscriber in self.tick_subscribers:

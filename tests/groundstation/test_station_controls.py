@@ -475,6 +475,10 @@ def test_land_from_the_dashboard_mid_drag() -> None:
     assert max(sink) < 0.6
     assert max(heights(flight.truth)) < ON_FLOOR_M
     assert not any(status.locked for status in flight.final_status.values())
+    # From the abort on, the reports say so: landing, no reference to track.
+    ending = [r for r in flight.reports if r.frame.time_s >= aborting[0].time_s]
+    assert ending and all(r.state == "landing" and r.desired_box is None for r in ending)
+    assert not any(r.in_contact for r in ending)
 
 
 def test_emergency_stop_mid_flight_cuts_the_motors() -> None:
@@ -496,6 +500,7 @@ def test_emergency_stop_mid_flight_cuts_the_motors() -> None:
     assert max(-min(t.vehicles[n].velocity[2] for n in VEHICLES) for _, t in after) > 1.5
     assert max(heights(flight.truth)) < ON_FLOOR_M  # fell to the floor
     assert all(status.locked for status in flight.final_status.values())
+    assert all(r.state == "stopped" for r, _ in after)
 
 
 def test_switch_to_roll_on_a_slippery_floor_warns_that_the_box_slides_first() -> None:
