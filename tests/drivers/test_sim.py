@@ -19,7 +19,7 @@ def test_a_busy_station_misses_the_frames_due_meanwhile_each_counted_once():
     mission = load_mission(MISSIONS / "hover.yaml").mission
     rate_hz = mission.mocap.rate_hz
     backend = SimBackend(mission, seed=1, speed=1.0)
-    before_pause, after_pause, pause_s = 30, 270, 0.5
+    before_pause, after_pause, pause_s = 30, 600, 0.5  # 5 s after: time to catch up
 
     async def consume() -> tuple[float, int, int]:
         start = time.perf_counter()

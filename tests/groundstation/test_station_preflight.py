@@ -125,7 +125,7 @@ def test_a_stop_or_a_lost_link_during_preflight_ends_it():
 
 
 def test_the_real_time_factor_counts_the_flight_not_the_wait_on_the_ground():
-    speed, start_at_s = 1.5, 6.0  # (on the ground the lab runs at about 2x real time)
+    speed, start_at_s = 1.2, 6.0  # (on the ground the lab runs at about 2x real time)
     mission = load_mission(MISSIONS / "hover.yaml").mission
     backend = SimBackend(mission, seed=3, speed=speed)
     station = Station(mission, backend.fleet, backend.mocap, wait_for_start=True)
@@ -142,6 +142,6 @@ def test_the_real_time_factor_counts_the_flight_not_the_wait_on_the_ground():
     finally:
         backend.close()
     assert result.outcome is Outcome.INTERRUPTED
-    # Paced at 1.5x real time; counting the 4 s of wall time waited for the start would bring
-    # the factor under 1.
+    # Paced at 1.2x real time; counting the 5 s of wall time waited for the start would bring
+    # the factor under 0.7.
     assert result.metrics.real_time_factor == pytest.approx(speed, rel=0.1)
