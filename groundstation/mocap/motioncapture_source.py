@@ -30,8 +30,9 @@ Frames (:meth:`MotionCaptureSource.next_frame`):
   number estimated from the time since the first frame at ``rate_hz``: it jumps over missed
   frames.
 * **Lost stream**: when no frame has come for ``lost_after_s`` (or the worker died), the source
-  returns frames with **no poses**, stamped with the clock's current time, every ``1 / rate_hz``
-  s until real frames come back. The station keeps ticking on them and its safety monitor sees
+  returns frames with **no poses** every ``1 / rate_hz`` s, stamped on that grid of the clock
+  (with the clock's time when the station asks more than a period late), until real frames
+  come back. The station keeps ticking on them and its safety monitor sees
   every body go stale: it holds, then lands, as for any occlusion. ``lost`` and ``error`` say
   what happened (``"optitrack at 10.0.0.5:1510: no frames for 0.05 s"``); the worker's death is
   final, a stalled stream recovers by itself.
@@ -456,7 +457,9 @@ class MotionCaptureSource(MocapSource):
                         await asyncio.sleep(0)
                     if self._queue:
                         continue
-                return self._lost_frame(self._clock())
+                now = self._clock()
+                # On the rate's grid while on time, so late wake-ups do not slow the clock.
+                return self._lost_frame(due if now - due < self._period else now, now)
             self._wakeup.clear()
             try:
                 async with asyncio.timeout(due - now):
@@ -482,7 +485,8 @@ class MotionCaptureSource(MocapSource):
             self.lost, self.error = False, None
         return self._frame(time_s, poses, received_s)
 
-    def _lost_frame(self, now: float) -> MocapFrame:
+    def _lost_frame(self, time_s: float, now: float) -> MocapFrame:
+        """A pose-less frame stamped ``time_s``, made at ``now`` (clock, s)."""
         if not self.lost:
             self.lost = True
             self._lost_since_s = self._last_received_s
@@ -492,7 +496,7 @@ class MotionCaptureSource(MocapSource):
         elif self._dead is not None and self.error is not None and self._dead not in self.error:
             self.error = f"{self._name}: {self._dead}"
             log.error("%s", self.error)
-        return self._frame(now, {}, now)
+        return self._frame(time_s, {}, now)
 
     def _frame(self, time_s: float, poses: dict[str, Pose], received_s: float) -> MocapFrame:
         last = self._last_time_s
