@@ -19,6 +19,7 @@ from groundstation.mission import load_mission
 from groundstation.state_machine import State
 from groundstation.station import ESTIMATOR_SETTLE_TIMEOUT_S, Outcome, Station, TickReport
 from groundstation.types import MocapFrame, VehicleStatus
+from sim.lab import SimLab
 
 pytestmark = pytest.mark.slow
 
@@ -28,8 +29,8 @@ MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 class SettlingFleet(SimFleet):
     """A simulated fleet whose estimators settle after ``frames`` forwarded frames since reset."""
 
-    def __init__(self, fleet: SimFleet, frames: int | None) -> None:
-        super().__init__(fleet._lab)
+    def __init__(self, lab: SimLab, frames: int | None) -> None:
+        super().__init__(lab)
         self.frames_to_settle = frames
         self.forwarded_since_reset: int | None = None
         self.resets = 0
@@ -60,7 +61,7 @@ class SettlingFleet(SimFleet):
 def fly(frames: int | None, during=None) -> tuple[Station, SettlingFleet, list[TickReport]]:
     mission = load_mission(MISSIONS / "hover.yaml").mission
     backend = SimBackend(mission, seed=3, speed=None)
-    fleet = SettlingFleet(backend.fleet, frames)
+    fleet = SettlingFleet(backend.lab, frames)
     station = Station(mission, fleet, backend.mocap)
     reports: list[TickReport] = []
 
