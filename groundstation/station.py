@@ -210,7 +210,10 @@ class Station:
             if runner is None:
                 runner, phase_start = self._start(index, now)
             command = Command()
-            if abort_until is None:
+            if abort_until is not None and self._estop and ending is not State.STOPPED:
+                reason = self._cut_motors_while_ending(now, runner, reason, ending)
+                ending = State.STOPPED
+            elif abort_until is None:
                 verdict = self.monitor.update(
                     now,
                     self.estimator.last_seen(),
@@ -271,6 +274,22 @@ class Station:
         metrics = compute_metrics(self.recorder, success=success, wall_time_s=wall)
         return FlightResult(outcome, reason, metrics)
 
+    def _cut_motors_while_ending(
+        self, now: float, runner: StepRunner, reason: str, ending: State | None
+    ) -> str:
+        """An emergency stop while the vehicles land (an abort, Land, Ctrl-C): motors off now.
+
+        The safety monitor no longer runs once an abort is under way, so the request is taken
+        here; it wins over the landing. Returns the flight's reason with the stop added.
+        """
+        self.fleet.emergency_stop()
+        during = "the landing" if ending is State.LANDING else "the abort"
+        words = f"emergency stop requested during {during}: motors off"
+        self._emit(
+            Transition(now, runner.step.index, runner.step.action, runner.state, words, True)
+        )
+        return f"{reason}; then {words}"
+
     async def _wait_for_start(self) -> bool:
         """Tick on the ground until the operator starts (True) or stops (False) the flight.
 
@@ -280,8 +299,10 @@ class Station:
         while True:
             frame, started, statuses = await self._ground_frame()
             now = frame.time_s
-            if self._stop_reason is not None or self._estop:
+            if self._estop:
+                self.fleet.emergency_stop()  # nothing should be armed; cut anyway
                 self._stop_reason = self._stop_reason or "emergency stop before take-off"
+            if self._stop_reason is not None:
                 self.waiting = False
                 return False
             if self._start_requested:
@@ -314,8 +335,11 @@ class Station:
                 deadline = now + ESTIMATOR_SETTLE_TIMEOUT_S
                 words = f"waiting for the onboard estimators of {', '.join(unsettled)} to settle"
                 self._emit(Transition(now, 0, self.plan[0].action, State.PREFLIGHT, words))
-            if self._stop_reason is not None or self._estop:
-                return Outcome.INTERRUPTED, self._stop_reason or "emergency stop before take-off"
+            if self._estop:
+                self.fleet.emergency_stop()
+                return Outcome.INTERRUPTED, "emergency stop before take-off"
+            if self._stop_reason is not None:
+                return Outcome.INTERRUPTED, self._stop_reason
             lost = [
                 name for name, status in statuses.items() if status.link is not LinkState.CONNECTED
             ]

@@ -6,7 +6,6 @@ dashboard does), and what it did is checked against the simulator's ground truth
 
 from __future__ import annotations
 
-import asyncio
 import math
 from collections.abc import Callable
 from pathlib import Path
@@ -14,86 +13,24 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drivers.sim import SimBackend
 from groundstation.mission import load_mission
 from groundstation.mission.plan import build_plan
 from groundstation.mission.schema import Mission
-from groundstation.state_machine import State, Transition
-from groundstation.station import Outcome, Station, TickReport
+from groundstation.state_machine import State
+from groundstation.station import Outcome, TickReport
 from groundstation.types import VEHICLES
-from sim.lab import BoxTruth, Truth
+from sim.lab import Truth
+from tests.groundstation.station_flights import (
+    MISSIONS,
+    ON_FLOOR_M,
+    RATE_HZ,
+    TICK_S,
+    Flight,
+    heights,
+    quad_positions,
+)
 
 pytestmark = pytest.mark.slow
-
-MISSIONS = Path(__file__).resolve().parents[2] / "missions"
-RATE_HZ = 120
-TICK_S = 1.0 / RATE_HZ
-ON_FLOOR_M = 0.05
-"""A quad's centre of mass stands 0.015 m up when on the floor."""
-
-
-class Flight:
-    """A mission flown at full speed; every tick's report and ground truth are kept."""
-
-    def __init__(
-        self,
-        mission: str | Mission,
-        *,
-        seed: int = 1,
-        wait_for_start: bool = False,
-        during: Callable[[Flight, TickReport, Truth], None] | None = None,
-    ) -> None:
-        if isinstance(mission, str):
-            mission = load_mission(MISSIONS / f"{mission}.yaml").mission
-        self.mission = mission
-        self.backend = SimBackend(mission, seed=seed, speed=None)
-        self.station = Station(
-            mission, self.backend.fleet, self.backend.mocap, wait_for_start=wait_for_start
-        )
-        self.reports: list[TickReport] = []
-        self.truths: list[Truth] = []
-        self.transitions: list[Transition] = []
-        self.marks: dict[str, float] = {}
-        self.box_before: BoxTruth | None = None
-        self.now = 0.0
-        self._during = during
-        self.station.tick_subscribers.append(self._tick)
-        self.station.transition_subscribers.append(self.transitions.append)
-        try:
-            self.result = asyncio.run(self.station.run())
-            self.truth = self.backend.lab.truth()
-            self.final_status = {n: self.backend.lab.vehicle(n).status for n in VEHICLES}
-        finally:
-            self.backend.close()
-
-    def _tick(self, report: TickReport) -> None:
-        truth = self.backend.lab.truth()
-        self.reports.append(report)
-        self.truths.append(truth)
-        self.now = report.frame.time_s
-        if self._during is not None:
-            self._during(self, report, truth)
-
-    def once(self, key: str) -> bool:
-        """True the first time ``key`` is asked for (its time goes into ``marks``)."""
-        if key in self.marks:
-            return False
-        self.marks[key] = self.now
-        return True
-
-    def ticks(self, keep: Callable[[TickReport], bool]) -> list[tuple[TickReport, Truth]]:
-        return [(r, t) for r, t in zip(self.reports, self.truths, strict=True) if keep(r)]
-
-    def reasons(self) -> list[str]:
-        return [t.reason for t in self.transitions]
-
-
-def heights(truth: Truth) -> list[float]:
-    return [float(truth.vehicles[name].position[2]) for name in VEHICLES]
-
-
-def quad_positions(truth: Truth) -> np.ndarray:
-    return np.array([truth.vehicles[name].position for name in VEHICLES])
 
 
 def rotation_angle_rad(q0: np.ndarray, q1: np.ndarray) -> float:

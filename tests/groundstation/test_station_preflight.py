@@ -9,53 +9,16 @@ real-time factor counts from the arming.
 from __future__ import annotations
 
 import asyncio
-import dataclasses
-from pathlib import Path
 
 import pytest
 
-from drivers.sim import SimBackend, SimFleet
+from drivers.sim import SimBackend
 from groundstation.mission import load_mission
 from groundstation.state_machine import State
 from groundstation.station import ESTIMATOR_SETTLE_TIMEOUT_S, Outcome, Station, TickReport
-from groundstation.types import MocapFrame, VehicleStatus
-from sim.lab import SimLab
+from tests.groundstation.station_flights import MISSIONS, SettlingFleet
 
 pytestmark = pytest.mark.slow
-
-MISSIONS = Path(__file__).resolve().parents[2] / "missions"
-
-
-class SettlingFleet(SimFleet):
-    """A simulated fleet whose estimators settle after ``frames`` forwarded frames since reset."""
-
-    def __init__(self, lab: SimLab, frames: int | None) -> None:
-        super().__init__(lab)
-        self.frames_to_settle = frames
-        self.forwarded_since_reset: int | None = None
-        self.resets = 0
-        self.calls: list[str] = []
-
-    def reset_estimators(self) -> None:
-        self.resets += 1
-        self.calls.append("reset")
-        self.forwarded_since_reset = 0
-
-    def arm(self) -> None:
-        self.calls.append("arm")
-        super().arm()
-
-    def forward_mocap(self, frame: MocapFrame) -> None:
-        if self.forwarded_since_reset is not None:
-            self.forwarded_since_reset += 1
-
-    def status(self) -> dict[str, VehicleStatus]:
-        count, needed = self.forwarded_since_reset, self.frames_to_settle
-        ready = count is not None and needed is not None and count >= needed
-        return {
-            name: dataclasses.replace(status, estimator_ready=ready)
-            for name, status in super().status().items()
-        }
 
 
 def fly(frames: int | None, during=None) -> tuple[Station, SettlingFleet, list[TickReport]]:
