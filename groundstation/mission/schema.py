@@ -94,7 +94,10 @@ class MocapSpec(_Model):
 
     kind: Literal["sim", "optitrack", "vicon", "qualisys", "vrpn"] = "sim"
     host: str | None = None
-    rate_hz: Annotated[float, Field(gt=0.0, le=1000.0)] = 120.0
+    rate_hz: Annotated[float, Field(ge=10.0, le=1000.0)] = 120.0
+    """Frames per second; every tick of the station is one. Below 10 Hz a frame is older than
+    the default hold timeout (0.1 s) before the next one comes, and a slow rate such as
+    0.01 Hz never ends a flight."""
     bodies: dict[Literal["cf1", "cf2", "box"], Annotated[str, Field(min_length=1)]] = Field(
         default_factory=lambda: {"cf1": "cf1", "cf2": "cf2", "box": "box"}
     )

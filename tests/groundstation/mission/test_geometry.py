@@ -257,4 +257,4 @@ def test_first_error_in_file_order_wins(check: Check) -> None:
     text = edit(HOVER, "rate_hz: 120", "rate_hz: -1")
     text = edit(text, "mass_kg: 0.08", "mass_kg: -1")
     result = check(text)
-    assert_error(result, line_of(text, "rate_hz: -1"), "mocap.rate_hz", "greater than 0")
+    assert_error(result, line_of(text, "rate_hz: -1"), "mocap.rate_hz", "must be at least 10")

@@ -84,7 +84,15 @@ OUT_OF_RANGE = [
         id="negative-noise",
     ),
     pytest.param(
-        HOVER, "rate_hz: 120", "rate_hz: 0", "mocap.rate_hz", "greater than 0", id="zero-rate"
+        HOVER, "rate_hz: 120", "rate_hz: 0", "mocap.rate_hz", "must be at least 10", id="zero-rate"
+    ),
+    pytest.param(
+        HOVER,
+        "rate_hz: 120",
+        "rate_hz: 0.01",
+        "mocap.rate_hz",
+        "must be at least 10",
+        id="rate-too-low",
     ),
     pytest.param(
         HOVER,
