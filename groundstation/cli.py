@@ -2,19 +2,25 @@
 
 Exit codes (DESIGN.md): 0 success, 1 mission failed or aborted by safety, 2 bad input,
 130 interrupted by the user. Errors a user can cause print one line, ``error: where: what``,
-never a traceback.
+never a traceback: argparse's own errors too (:class:`Parser`), and every flag is checked
+while parsing (:mod:`groundstation.flags`), before anything starts.
+
+SIGINT and SIGTERM are caught from the first line of :func:`main` on, before the heavy imports
+(pydantic, PyBullet, viser: they happen inside the handlers), so an early Ctrl-C or SIGTERM is
+exit 130 and one line ``interrupted by SIGINT before take-off``, not a traceback or a death
+by signal. Flying and serving route the signals to a landing or a stop instead.
 """
 
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
-from groundstation import __version__
-from groundstation.mission import MissionError, load_mission
-from groundstation.mission.semantics import physics_warnings
-from groundstation.mission.summary import describe_mission
+from groundstation import __version__, flags, interrupts
+from groundstation.flags import FlagError
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -24,6 +30,10 @@ EXIT_INTERRUPTED = 130
 
 def _check(args: argparse.Namespace) -> int:
     """Validate a mission, print what it will do and what physics says about it."""
+    from groundstation.mission import MissionError, load_mission
+    from groundstation.mission.semantics import physics_warnings
+    from groundstation.mission.summary import describe_mission
+
     try:
         loaded = load_mission(args.mission)
     except MissionError as exc:
@@ -37,21 +47,6 @@ def _check(args: argparse.Namespace) -> int:
     count = f"{len(warnings)} warning" + ("" if len(warnings) == 1 else "s")
     print(f"ok: {args.mission} is valid ({count})")
     return EXIT_OK
-
-
-def _speed(text: str) -> float | None:
-    """--speed: realtime (1.0), max (None), or a positive factor."""
-    if text == "realtime":
-        return 1.0
-    if text == "max":
-        return None
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not realtime, max or a number") from None
-    if not (value > 0 and value != float("inf")):
-        raise argparse.ArgumentTypeError(f"speed must be positive, got {text}")
-    return value
 
 
 def _fly(args: argparse.Namespace) -> int:
@@ -98,6 +93,14 @@ def _replay(args: argparse.Namespace) -> int:
     return replay(args)
 
 
+def _check_sim_serve(args: argparse.Namespace) -> None:
+    """One port per vehicle from --crtp-port on, all of them clear of the NatNet port."""
+    from groundstation.types import VEHICLES
+
+    crtp = flags.check_port_block("--crtp-port", args.crtp_port, len(VEHICLES))
+    flags.check_distinct("--natnet-command-port", args.natnet_command_port, "--crtp-port", crtp)
+
+
 def _sim_serve(args: argparse.Namespace) -> int:
     """Serve the simulated lab in real time: Crazyflies over CRTP/UDP, mocap over NatNet."""
     from groundstation.sim_serve import sim_serve
@@ -120,9 +123,19 @@ def _report(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse, with its errors as one line ``error: --flag: what is wrong`` and exit 2
+    (argparse prints the usage and ``prog: error: argument --flag: ...``)."""
+
+    def error(self, message: str) -> NoReturn:
+        match = re.fullmatch(r"argument ([^:]+): (.*)", message, re.DOTALL)
+        where, what = match.groups() if match else (self.prog, message)
+        self.exit(EXIT_BAD_INPUT, f"error: {where}: {what}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every sub-command."""
-    parser = argparse.ArgumentParser(
+    """The argument parser with every sub-command (each checks its flags' values)."""
+    parser = Parser(
         prog="catenary",
         description="Fly a catenary robot (two quadrotors and a cable) to drag and roll boxes.",
     )
@@ -139,23 +152,28 @@ def build_parser() -> argparse.ArgumentParser:
     )
     fly.add_argument(
         "--speed",
-        type=_speed,
+        type=flags.speed,
         default=1.0,
         metavar="realtime|max|FACTOR",
         help="pace of the simulated lab (default realtime)",
     )
     fly.add_argument("--headless", action="store_true", help="no dashboard")
-    fly.add_argument("--seed", type=int, default=0, help="seed of the simulated mocap noise")
-    fly.add_argument("--log", metavar="FILE.mcap", help="flight log file")
-    fly.add_argument("--no-log", action="store_true", help="do not record a flight log")
-    fly.add_argument("--metrics", metavar="FILE.json", help="write the flight's metrics")
+    fly.add_argument("--seed", type=flags.seed, default=0, help="seed of the simulated mocap noise")
+    log_or_not = fly.add_mutually_exclusive_group()
+    log_or_not.add_argument(
+        "--log", type=flags.output_file, metavar="FILE.mcap", help="flight log file"
+    )
+    log_or_not.add_argument("--no-log", action="store_true", help="do not record a flight log")
+    fly.add_argument(
+        "--metrics", type=flags.output_file, metavar="FILE.json", help="write the flight's metrics"
+    )
     fly.add_argument(
         "--dashboard-host",
         default="127.0.0.1",
         metavar="HOST",
         help="address the dashboard listens on (default 127.0.0.1: this machine only)",
     )
-    fly.add_argument("--dashboard-port", type=int, default=8080, metavar="PORT")
+    fly.add_argument("--dashboard-port", type=flags.port, default=8080, metavar="PORT")
     fly.add_argument(
         "--autostart",
         action="store_true",
@@ -163,7 +181,7 @@ def build_parser() -> argparse.ArgumentParser:
         "and exit when the flight ends",
     )
     fly.add_argument("--quiet", action="store_true", help="print only the final table")
-    fly.set_defaults(handler=_fly)
+    fly.set_defaults(handler=_fly, interrupted="before take-off")
 
     log = commands.add_parser("log", help="flight logs: info, recover")
     log_commands = log.add_subparsers(dest="log_command", required=True, metavar="LOG_COMMAND")
@@ -178,7 +196,7 @@ def build_parser() -> argparse.ArgumentParser:
     replay = commands.add_parser("replay", help="the dashboard, driven by a recorded flight")
     replay.add_argument("file", metavar="FILE.mcap")
     replay.add_argument("--dashboard-host", default="127.0.0.1", metavar="HOST")
-    replay.add_argument("--dashboard-port", type=int, default=8080, metavar="PORT")
+    replay.add_argument("--dashboard-port", type=flags.port, default=8080, metavar="PORT")
     replay.set_defaults(handler=_replay)
 
     sim = commands.add_parser("sim", help="the simulated lab: serve")
@@ -188,17 +206,32 @@ def build_parser() -> argparse.ArgumentParser:
         help="the simulated lab in real time: Crazyflies on CRTP over UDP, mocap on NatNet",
     )
     serve.add_argument("mission", metavar="MISSION.yaml")
-    serve.add_argument("--seed", type=int, default=0, help="seed of the simulated mocap noise")
-    serve.add_argument("--host", default="127.0.0.1", help="address to serve on")
-    serve.add_argument("--crtp-port", type=int, default=19850, help="cf1's UDP port (cf2: +1)")
-    serve.add_argument("--natnet-command-port", type=int, default=1510)
-    serve.add_argument("--natnet-data-port", type=int, default=1511)
+    serve.add_argument(
+        "--seed", type=flags.seed, default=0, help="seed of the simulated mocap noise"
+    )
+    serve.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="address to serve on (default 127.0.0.1: this machine only)",
+    )
+    serve.add_argument(
+        "--crtp-port", type=flags.port, default=19850, help="cf1's UDP port (cf2: +1)"
+    )
+    serve.add_argument("--natnet-command-port", type=flags.port, default=1510)
+    serve.add_argument(
+        "--natnet-data-port",
+        type=flags.port,
+        default=1511,
+        help="the client's port the frames go to",
+    )
     serve.add_argument(
         "--close-link",
         metavar="NAME@SECONDS",
         help="failure drill: close that vehicle's socket after it has flown SECONDS",
     )
-    serve.set_defaults(handler=_sim_serve)
+    serve.set_defaults(
+        handler=_sim_serve, check_flags=_check_sim_serve, interrupted="before the lab was served"
+    )
 
     report = commands.add_parser("report", help="figures (PNG) and metrics (JSON) of a flight")
     report.add_argument("file", metavar="FILE.mcap")
@@ -209,11 +242,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
-    args = build_parser().parse_args(argv)
+    interrupts.install()  # first: the imports below take seconds
+    args: argparse.Namespace | None = None
     try:
+        args = build_parser().parse_args(argv)
+        if hasattr(args, "check_flags"):
+            args.check_flags(args)
         return args.handler(args)
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
+    except FlagError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt as exc:
+        by = exc.signal_name if isinstance(exc, interrupts.Interrupted) else "SIGINT"
+        when = getattr(args, "interrupted", None)
+        print(f"interrupted by {by}" + (f" {when}" if when else ""), file=sys.stderr)
         return EXIT_INTERRUPTED
 
 

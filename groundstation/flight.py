@@ -4,6 +4,11 @@ Progress (every state transition, and a status line every few seconds) goes to s
 flying; at the end the summary table, and ``--metrics FILE.json`` if asked. Exit codes: 0 the
 mission succeeded, 1 it failed or safety aborted it, 2 bad input, 130 interrupted by the user
 (after the vehicles landed).
+
+Signals (see :mod:`groundstation.interrupts`): before the flight SIGINT and SIGTERM raise
+``Interrupted`` — the dashboard is stopped, a log already opened is closed readable, and the
+command exits 130; while flying they ask the station to land (exit 130 once it has); while the
+log is being closed they wait for it to be closed.
 """
 
 from __future__ import annotations
@@ -16,9 +21,9 @@ import sys
 import threading
 from datetime import UTC, datetime
 from pathlib import Path
-from signal import SIGINT, SIGTERM
 from typing import TYPE_CHECKING
 
+from groundstation import interrupts
 from groundstation.metrics import format_summary
 from groundstation.mission import MissionError, load_mission
 from groundstation.mission.plan import PlannedStep
@@ -29,6 +34,7 @@ from groundstation.station import FlightResult, Outcome, Station, TickReport
 if TYPE_CHECKING:
     import viser
 
+    from drivers.sim import SimBackend
     from groundstation.dashboard.live import LiveDashboard
     from groundstation.logs.sink import LogSink
     from groundstation.real_lab import RealLab
@@ -111,17 +117,18 @@ def fly(args: argparse.Namespace) -> int:
         if warning:
             print(warning, file=sys.stderr)
 
-    if lab is None:
-        from drivers.sim import SimBackend  # the only path to the simulator
-
-        backend: SimBackend | None = SimBackend(mission, seed=args.seed, speed=args.speed)
-        fleet, mocap = backend.fleet, backend.mocap  # type: ignore[union-attr]
-    else:
-        backend, fleet, mocap = None, lab.fleet, lab.mocap
+    backend: SimBackend | None = None
     sink = None
     dashboard = None
     interactive = server is not None and not args.autostart
     try:
+        if lab is None:
+            from drivers.sim import SimBackend  # the only path to the simulator
+
+            backend = SimBackend(mission, seed=args.seed, speed=args.speed)
+            fleet, mocap = backend.fleet, backend.mocap
+        else:
+            fleet, mocap = lab.fleet, lab.mocap
         station = Station(mission, fleet, mocap, wait_for_start=interactive)
         if server is not None:
             from groundstation.dashboard.live import LiveDashboard
@@ -158,23 +165,32 @@ def fly(args: argparse.Namespace) -> int:
             sink.close(None)
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    except BaseException:
-        _close_dashboard(server, dashboard)
+    except BaseException:  # an interrupt before take-off, or a bug
+        with interrupts.deferred():
+            _close_dashboard(server, dashboard)
+            if sink is not None:
+                sink.close(None)
         raise
     finally:
         if backend is not None:
             backend.close()
-    if sink is not None:
-        stats = sink.close(result.metrics)
-        lost = stats.dropped + stats.rejected + sink.dropped
-        print(f"log: {stats.path} ({stats.messages} messages, {lost} dropped)")
-    code = _report(result, args.metrics)
-    if dashboard is not None:
-        dashboard.finish(result)
-        if interactive and not by_signal:
-            print("the dashboard stays up to look at the flight: Ctrl-C to exit", flush=True)
-            _wait_for_interrupt()
-    _close_dashboard(server, dashboard)
+    with interrupts.deferred() as signals:
+        if sink is not None:
+            stats = sink.close(result.metrics)
+            lost = stats.dropped + stats.rejected + sink.dropped
+            print(f"log: {stats.path} ({stats.messages} messages, {lost} dropped)")
+        code = _report(result, args.metrics)
+        if dashboard is not None:
+            dashboard.finish(result)
+    if signals:
+        name = signal.Signals(signals[0]).name
+        print(f"interrupted by {name} after the flight (the log is closed)", file=sys.stderr)
+        code = EXIT_CODES[Outcome.INTERRUPTED]
+    elif dashboard is not None and interactive and not by_signal:
+        print("the dashboard stays up to look at the flight: Ctrl-C to exit", flush=True)
+        _wait_for_interrupt()
+    with interrupts.deferred():
+        _close_dashboard(server, dashboard)
     return code
 
 
@@ -190,13 +206,9 @@ def _close_dashboard(server: viser.ViserServer | None, dashboard: LiveDashboard 
 def _wait_for_interrupt() -> None:
     """Block until Ctrl-C or SIGTERM."""
     done = threading.Event()
-    previous = {sig: signal.signal(sig, lambda *_: done.set()) for sig in (SIGINT, SIGTERM)}
-    try:
+    with interrupts.redirected(lambda _signum: done.set()):
         while not done.wait(0.5):
             pass
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
 
 
 def default_log_path(mission_name: str) -> Path:
@@ -251,22 +263,29 @@ async def _run(
         signalled = True
         station.request_stop()
 
-    for sig in (SIGINT, SIGTERM):
-        loop.add_signal_handler(sig, on_signal)
+    with interrupts.redirected(lambda _signum: loop.call_soon_threadsafe(on_signal)):
+        return await _fly_station(station, dashboard, lab, loop), signalled
+
+
+async def _fly_station(
+    station: Station,
+    dashboard: LiveDashboard | None,
+    lab: RealLab | None,
+    loop: asyncio.AbstractEventLoop,
+) -> FlightResult:
+    """Open the lab, start the dashboard, fly; close the lab whatever happens."""
     try:
         if lab is not None:
             await _open_lab(lab)
         if dashboard is not None:
             dashboard.start(loop)
         try:
-            return await station.run(), signalled
+            return await station.run()
         except Exception as exc:
             if lab is not None and _is_lab_error(exc):
                 raise LabError(str(exc)) from None
             raise
     finally:
-        for sig in (SIGINT, SIGTERM):
-            loop.remove_signal_handler(sig)
         if lab is not None:
             await lab.close()
 

@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import contextlib
 import io
-import ipaddress
 import socket
 
 import viser
+
+from groundstation.exposure import exposure_warning as exposure_warning
+from groundstation.exposure import is_loopback as is_loopback
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8080
@@ -22,26 +24,6 @@ DEFAULT_PORT = 8080
 
 class DashboardError(Exception):
     """The dashboard cannot be served; the message says why, in one line."""
-
-
-def is_loopback(host: str) -> bool:
-    """Whether ``host`` is only reachable from this machine."""
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
-
-
-def exposure_warning(host: str, power: str = "command the vehicles") -> str | None:
-    """The warning to print when the dashboard is reachable from a network, else None."""
-    if is_loopback(host):
-        return None
-    return (
-        f"warning: the dashboard listens on {host}: anyone who can reach this machine on that "
-        f"network can {power}"
-    )
 
 
 def url_of(host: str, port: int) -> str:
