@@ -1,8 +1,10 @@
 """`catenary sim serve`: the command-line side of the simulated lab on the network.
 
 Loads the mission, builds :class:`sim.serve.LabHost`, prints where each endpoint listens and
-how to fly it, serves until Ctrl-C, and prints what it did. Bad input (the mission, a busy
-port, a malformed drill) is one line on stderr and exit 2.
+how to fly it, serves until Ctrl-C or SIGTERM (exit 0), and prints what it did. Bad input (the
+mission, a busy port, a malformed drill) is one line on stderr and exit 2. Served on an address
+other than loopback it warns, as the dashboard does, that anyone on that network can fly the
+simulated vehicles. A signal before the lab is served is exit 130 (``groundstation.cli``).
 """
 
 from __future__ import annotations
@@ -10,8 +12,14 @@ from __future__ import annotations
 import argparse
 import asyncio
 import sys
+from typing import TYPE_CHECKING
 
+from groundstation import interrupts
+from groundstation.exposure import exposure_warning
 from groundstation.mission import MissionError, load_mission
+
+if TYPE_CHECKING:
+    from sim.serve import LabHost
 
 
 def sim_serve(args: argparse.Namespace) -> int:
@@ -21,7 +29,7 @@ def sim_serve(args: argparse.Namespace) -> int:
     except MissionError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    from sim.serve import LabHost, parse_cut, serve
+    from sim.serve import LabHost, parse_cut
 
     try:
         cut = parse_cut(args.close_link) if args.close_link else None
@@ -37,7 +45,7 @@ def sim_serve(args: argparse.Namespace) -> int:
         cut=cut,
     )
     try:
-        asyncio.run(serve(host, _ready))
+        asyncio.run(_serve_until_signalled(host))
     except OSError as exc:
         ports = f"{args.crtp_port}-{args.crtp_port + 1}, {args.natnet_command_port}"
         print(
@@ -46,6 +54,13 @@ def sim_serve(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
+    with interrupts.deferred():  # served: a late signal only waits for the report
+        _print_stats(host)
+    return 0
+
+
+def _print_stats(host: LabHost) -> None:
+    """What each emulated Crazyflie received and where it ended; the frames served."""
     stats = host.stats
     truth = host.final_truth
     for name, emulator in host.emulators.items():
@@ -61,13 +76,20 @@ def sim_serve(args: argparse.Namespace) -> int:
         f"served {stats.frames} frames ({stats.frames / host.mission.mocap.rate_hz:.1f} s), "
         f"{stats.late_frames} late, worst {stats.worst_lateness_s * 1e3:.1f} ms"
     )
-    return 0
 
 
-def _ready(host: object) -> None:
-    from sim.serve import LabHost
+async def _serve_until_signalled(host: LabHost) -> None:
+    """Serve until SIGINT or SIGTERM (routed to the loop by a thread-safe call)."""
+    from sim.serve import serve
 
-    assert isinstance(host, LabHost)
+    loop = asyncio.get_running_loop()
+    stop = asyncio.Event()
+    with interrupts.redirected(lambda _signum: loop.call_soon_threadsafe(stop.set)):
+        await serve(host, _ready, stop)
+
+
+def _ready(host: LabHost) -> None:
+    """The banner: where each endpoint listens and how to fly it."""
     mission = host.mission
     print(f"simulated lab for {mission.name} on {host.host} (Ctrl-C to stop):")
     for name, port in host.ports.items():
@@ -80,4 +102,9 @@ def _ready(host: object) -> None:
     if host.cut is not None:
         cut = host.cut
         print(f"  drill  {cut.vehicle}'s link closes {cut.after_flying_s:g} s after take-off")
+    warning = exposure_warning(
+        host.host, "fly the simulated vehicles and read its mocap", "the simulated lab"
+    )
+    if warning:
+        print(warning, file=sys.stderr, flush=True)
     print("fly it: catenary fly MISSION.yaml --fleet crazyflie", flush=True)

@@ -177,19 +177,14 @@ def parse_cut(text: str) -> LinkCut:
     return LinkCut(name, after)
 
 
-async def serve(host: LabHost, ready: Callable[[LabHost], None]) -> None:
-    """Start the endpoints, call ``ready``, run until SIGINT/SIGTERM, close everything."""
-    import signal
+async def serve(host: LabHost, ready: Callable[[LabHost], None], stop: asyncio.Event) -> None:
+    """Start the endpoints, call ``ready``, run until ``stop`` is set, close everything.
 
-    stop = asyncio.Event()
-    loop = asyncio.get_running_loop()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        loop.add_signal_handler(sig, stop.set)
+    The caller sets ``stop`` (on SIGINT/SIGTERM: the command line owns the signals).
+    """
     try:
         await host.start()
         ready(host)
         await host.run(stop)
     finally:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            loop.remove_signal_handler(sig)
         host.close()
