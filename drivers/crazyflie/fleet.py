@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from drivers.base import DriverError, FleetDriver
+from drivers.crazyflie import cflib_output
 from drivers.crazyflie.vehicle import CrazyflieVehicle, LinkSettings
 from groundstation.mission.schema import FleetSpec, Mission, VehicleSpec
 from groundstation.types import VEHICLES, LinkState, MocapFrame, Setpoint, VehicleStatus
@@ -50,10 +51,12 @@ def _usable_cache_dir(wanted: Path) -> Path | None:
 
 
 def _init_cflib_drivers() -> None:
-    """cflib's link drivers, registered once per process (its init appends on every call)."""
+    """cflib's link drivers, registered once per process (its init appends on every call), and
+    its output made one line each (:mod:`.cflib_output`)."""
     import cflib.crtp
 
     with _drivers_lock:
+        cflib_output.install()
         if not cflib.crtp.CLASSES:
             cflib.crtp.init_drivers()
 

@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from drivers.base import DriverError
+from drivers.crazyflie.cflib_output import first_line
 from drivers.crazyflie.mailbox import Mailbox
 from drivers.crazyflie.sender import (
     ARM,
@@ -168,7 +169,7 @@ class CrazyflieVehicle:
             raise self._error(self._failure or str(exc)) from None
         except Exception as exc:  # cflib raises bare Exceptions for link and USB problems
             self._abandon()
-            raise self._error(f"{type(exc).__name__}: {_first_line(str(exc))}") from exc
+            raise self._error(f"{type(exc).__name__}: {first_line(str(exc))}") from exc
         with self._state_lock:
             self._link = LinkState.CONNECTED
         if self._down.is_set():  # went down between the last wait and now
@@ -249,14 +250,14 @@ class CrazyflieVehicle:
     # --- cflib callbacks (cflib's threads) ----------------------------------------------------
 
     def _on_failed(self, _uri: str, message: str) -> None:
-        self._failure = f"connection failed: {_first_line(message)}"
+        self._failure = f"connection failed: {first_line(message)}"
         self._down.set()
 
     def _on_lost(self, _uri: str, message: str) -> None:
         """cflib's ``disconnected`` (no message) or ``connection_lost`` (with its cause)."""
         if self._closing:
             return
-        reason = f"link lost: {_first_line(message)}" if message else _DISCONNECTED
+        reason = f"link lost: {first_line(message)}" if message else _DISCONNECTED
         self._failure = self._failure or reason
         self._down.set()
         self._lose(reason)
@@ -408,18 +409,6 @@ def _close_quietly(cf: Any, name: str) -> None:
         cf.close_link()
     except Exception:
         logger.exception("%s: closing the link failed", name)
-
-
-def _first_line(text: str) -> str:
-    """cflib's multi-line error (message, exception, traceback) as one line without traceback."""
-    parts = []
-    for line in str(text).splitlines():
-        line = line.strip()
-        if line.startswith("Traceback"):
-            break
-        if line:
-            parts.append(line.removeprefix("Exception:").strip())
-    return ": ".join(parts) if parts else "unknown error"
 
 
 def _stop_latency_pings(cf: Any) -> None:
