@@ -155,7 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=flags.speed,
         default=1.0,
         metavar="realtime|max|FACTOR",
-        help="pace of the simulated lab (default realtime)",
+        help="pace of the simulated lab: realtime, max or a factor 0.01-1000 (default realtime)",
     )
     fly.add_argument("--headless", action="store_true", help="no dashboard")
     fly.add_argument("--seed", type=flags.seed, default=0, help="seed of the simulated mocap noise")

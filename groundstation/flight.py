@@ -313,6 +313,7 @@ def _report(result: FlightResult, metrics_file: str | None) -> int:
     if metrics_file:
         path = Path(metrics_file)
         try:
+            path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(
                 json.dumps(result.metrics.to_json_dict(), indent=2, allow_nan=False) + "\n"
             )

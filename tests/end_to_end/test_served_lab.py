@@ -141,3 +141,33 @@ def test_drag_mission_completes_through_the_real_drivers(
     # The same controller as in-process (RMS ~0.03 m there), through radios and NatNet.
     assert data["box_position_error_rms_m"] < 0.1, data["box_position_error_rms_m"]
     assert log.stat().st_size > 0
+
+
+def test_a_killed_lab_is_one_line_per_vehicle_never_a_cflib_traceback(
+    served: list[ServedLab],
+) -> None:
+    # Before: cflib's link-error warning printed its receiver thread's traceback per vehicle.
+    lab = ServedLab("hover")
+    served.append(lab)
+    command = [*CATENARY, "fly", "missions/hover.yaml", "--fleet", "crazyflie", "--headless"]
+    fly = subprocess.Popen(
+        [*command, "--no-log"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        assert fly.stdout is not None
+        lines = []
+        for line in fly.stdout:  # flying once the first move starts
+            lines.append(line)
+            if " move " in line:
+                break
+        assert lines and " move " in lines[-1], "".join(lines)
+        lab.process.kill()  # the lab dies under the station: no goodbye on any socket
+        out, err = fly.communicate(timeout=120)
+    finally:
+        fly.kill()
+    assert fly.returncode == 1, out[-2000:] + err
+    assert "aborted by safety" in out
+    assert "Traceback" not in err and "Exception" not in err, err
+    for name, port in (("cf1", 19850), ("cf2", 19851)):
+        assert f"{name} (udp://127.0.0.1:{port}): link lost" in err, err
+    assert all(line and not line[0].isspace() for line in err.splitlines()), err

@@ -63,6 +63,16 @@ def test_fly_roll_writes_metrics_and_exits_0(tmp_path: Path) -> None:
     assert f"log: {log}" in result.stdout
 
 
+def test_metrics_go_into_a_directory_made_for_them(tmp_path: Path) -> None:
+    # The flag check accepts a parent still to be made, so the writer must make it: it used to
+    # fly the whole mission and then fail (exit 2) on the missing directory.
+    metrics = tmp_path / "new" / "dir" / "hover.json"
+    result = fly("missions/hover.yaml", "--speed", "max", "--headless", "--no-log",
+                 "--metrics", str(metrics))  # fmt: skip
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr
+    assert json.loads(metrics.read_text())["success"] is True
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [
