@@ -190,7 +190,7 @@ def build_parser() -> argparse.ArgumentParser:
     info.set_defaults(handler=_log_info)
     salvage = log_commands.add_parser("recover", help="salvage a log cut by a crash")
     salvage.add_argument("broken", metavar="BROKEN.mcap")
-    salvage.add_argument("out", metavar="OUT.mcap")
+    salvage.add_argument("out", type=flags.output_file, metavar="OUT.mcap")
     salvage.set_defaults(handler=_log_recover)
 
     replay = commands.add_parser("replay", help="the dashboard, driven by a recorded flight")

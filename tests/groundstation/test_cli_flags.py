@@ -112,6 +112,11 @@ SERVE = ["sim", "serve", "missions/hover.yaml"]
             id="log-and-no-log",
         ),
         pytest.param(
+            ["log", "recover", "missing.mcap", "pyproject.toml/out.mcap"],
+            "error: OUT.mcap: pyproject.toml is not a directory",
+            id="recover-into-a-file",
+        ),
+        pytest.param(
             ["fly"],
             "error: catenary fly: the following arguments are required: MISSION.yaml",
             id="no-mission",
