@@ -248,7 +248,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
         if hasattr(args, "check_flags"):
             args.check_flags(args)
-        return args.handler(args)
+        code = args.handler(args)
+        interrupts.raise_lost()  # a signal whose exception a finalizer or a library swallowed
+        return code
     except FlagError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

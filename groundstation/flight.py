@@ -255,6 +255,7 @@ async def _run(
     Raises:
         LabError: a real lab's mocap or vehicles cannot be reached.
     """
+    interrupts.raise_lost()  # not flying on after a Ctrl-C that an import swallowed
     loop = asyncio.get_running_loop()
     signalled = False
 

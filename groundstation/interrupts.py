@@ -7,12 +7,20 @@ raise :class:`Interrupted` in the main thread and the command exits 130 with one
 that must not be cut in the middle — flying (the station lands first), closing a flight log —
 routes the signals elsewhere for a while with :func:`redirected` or :func:`deferred`.
 
+A raised exception can be lost: a signal that lands inside a finalizer (``__del__``, a weakref
+callback) or inside a library's bare ``except:`` around an import is printed as "Exception
+ignored" or swallowed, and the command would carry on (measured: a Ctrl-C while importing, and
+a whole mission flown). So every signal is also noted, and :func:`raise_lost` raises it
+again where the command goes on to something long (before flying, before serving, at the end
+of the command). Finalizers' reports of an ``Interrupted`` are not printed.
+
 This module imports only the standard library: it has to be cheap to import.
 """
 
 from __future__ import annotations
 
 import signal
+import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from types import FrameType
@@ -35,14 +43,40 @@ class Interrupted(KeyboardInterrupt):
         return signal.Signals(self.signum).name
 
 
+_raised: list[int] = []
+"""Signals raised as :class:`Interrupted` so far (main thread only)."""
+
+
 def _raise(signum: int, _frame: FrameType | None) -> None:
+    _raised.append(signum)
     raise Interrupted(signum)
 
 
+def raise_lost() -> None:
+    """Raise :class:`Interrupted` again if a signal was raised and we are still running: its
+    exception was lost (one that was not would have ended the command).
+
+    Raises:
+        Interrupted: for the first such signal (all are then forgotten).
+    """
+    if _raised:
+        first = _raised[0]
+        _raised.clear()
+        raise Interrupted(first)
+
+
 def install() -> None:
-    """From now on SIGINT and SIGTERM raise :class:`Interrupted` (main thread only)."""
+    """From now on SIGINT and SIGTERM raise :class:`Interrupted` (main thread only), and a
+    finalizer's ``Interrupted`` is not printed (the signal stays noted for :func:`raise_lost`)."""
     for sig in SIGNALS:
         signal.signal(sig, _raise)
+    previous = sys.unraisablehook
+
+    def quiet_interrupts(unraisable: sys.UnraisableHookArgs) -> None:
+        if not isinstance(unraisable.exc_value, Interrupted):
+            previous(unraisable)
+
+    sys.unraisablehook = quiet_interrupts
 
 
 @contextmanager

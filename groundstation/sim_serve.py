@@ -82,6 +82,7 @@ async def _serve_until_signalled(host: LabHost) -> None:
     """Serve until SIGINT or SIGTERM (routed to the loop by a thread-safe call)."""
     from sim.serve import serve
 
+    interrupts.raise_lost()  # not serving after a Ctrl-C that an import swallowed
     loop = asyncio.get_running_loop()
     stop = asyncio.Event()
     with interrupts.redirected(lambda _signum: loop.call_soon_threadsafe(stop.set)):
