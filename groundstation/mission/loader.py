@@ -11,7 +11,9 @@ from __future__ import annotations
 import difflib
 import json
 import math
+import os
 import re
+import stat
 from pathlib import Path
 
 import yaml
@@ -21,6 +23,13 @@ from groundstation.mission.schema import Mission, known_keys
 from groundstation.mission.semantics import check_geometry
 from groundstation.mission.source import LoadedMission, MissionError, Path_, nearest_line
 
+# Limits that keep a hostile file from hanging the checker or exhausting memory. A shipped
+# mission is 2-4 KiB and about 150 values; the pure-Python YAML parser composes about 20,000
+# values a second, so 10,000 values answer in about half a second.
+MAX_FILE_BYTES = 256 * 1024
+MAX_VALUES = 10_000  # every key, item and scalar, counting each use of an alias
+MAX_DEPTH = 64  # mappings and lists inside each other
+
 
 def load_mission(file: str | Path) -> LoadedMission:
     """Parse and validate a mission file (structure and cross-section geometry).
@@ -28,22 +37,80 @@ def load_mission(file: str | Path) -> LoadedMission:
     Raises:
         MissionError: for anything that makes the file unflyable.
     """
+    return parse_mission(read_mission_text(file), str(file))
+
+
+def read_mission_text(file: str | Path) -> str:
+    """The text of a mission file: a regular file of UTF-8 text of at most ``MAX_FILE_BYTES``.
+
+    FIFOs, devices and sockets are refused before anything is read from them (opened without
+    blocking), so neither a pipe without a writer nor ``/dev/zero`` can stall the checker.
+
+    Raises:
+        MissionError: the file is missing, not a regular file, too large or not UTF-8.
+    """
     name = str(file)
     try:
-        text = Path(file).read_text(encoding="utf-8")
+        descriptor = os.open(file, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
     except FileNotFoundError:
         raise MissionError(name, None, (), "no such file") from None
     except IsADirectoryError:
         raise MissionError(name, None, (), "is a directory, not a mission file") from None
-    except UnicodeDecodeError:
-        raise MissionError(name, None, (), "is not UTF-8 text") from None
     except OSError as exc:
         raise MissionError(name, None, (), f"cannot be read ({exc.strerror})") from None
-    return parse_mission(text, name)
+    try:
+        kind = os.fstat(descriptor).st_mode
+        if stat.S_ISDIR(kind):
+            raise MissionError(name, None, (), "is a directory, not a mission file")
+        if not stat.S_ISREG(kind):
+            raise MissionError(name, None, (), "is not a regular file (a pipe, device or socket)")
+        with os.fdopen(descriptor, "rb", closefd=False) as stream:
+            data = stream.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise MissionError(name, None, (), f"cannot be read ({exc.strerror})") from None
+    finally:
+        os.close(descriptor)
+    if len(data) > MAX_FILE_BYTES:
+        raise MissionError(name, None, (), f"is larger than {MAX_FILE_BYTES // 1024} KiB")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise MissionError(name, None, (), "is not UTF-8 text") from None
+    return text.replace("\r\n", "\n").replace("\r", "\n")  # universal newlines
+
+
+class _TooLargeError(Exception):
+    """The file exceeds a limit of its shape (values, nesting) at a YAML mark."""
+
+    def __init__(self, mark: yaml.Mark, message: str) -> None:
+        super().__init__(message)
+        self.mark = mark
+        self.message = message
 
 
 class _MissionLoader(yaml.SafeLoader):
-    """Safe YAML with YAML 1.2 numbers: ``5e-4`` is a float, as people write it."""
+    """Safe YAML with YAML 1.2 numbers (``5e-4`` is a float, as people write it), composed
+    within ``MAX_VALUES`` written values and ``MAX_DEPTH`` levels of nesting."""
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self._values = 0
+        self._depth = 0
+
+    def compose_node(self, parent: yaml.Node | None, index: object) -> yaml.Node:
+        if self.check_event(yaml.AliasEvent):
+            return super().compose_node(parent, index)  # a node composed before
+        mark = self.peek_event().start_mark
+        self._values += 1
+        if self._values > MAX_VALUES:
+            raise _TooLargeError(mark, f"more than {MAX_VALUES} values")
+        if self._depth >= MAX_DEPTH:
+            raise _TooLargeError(mark, f"nested deeper than {MAX_DEPTH} levels")
+        self._depth += 1
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
 
 
 _MissionLoader.add_implicit_resolver(
@@ -54,6 +121,11 @@ _MissionLoader.add_implicit_resolver(
 
 # Syntax errors whose cause is where something opened, not where the parser gave up.
 _OPENED_AT = ("while parsing a flow", "while scanning a quoted", "while scanning a block scalar")
+
+_YAML_TAG = "tag:yaml.org,2002:"
+# What plain YAML resolves to by itself; an explicit !!binary, !!set, !!omap ... is refused.
+_SCALAR_TAGS = {_YAML_TAG + kind for kind in ("str", "int", "float", "bool", "null", "timestamp")}
+_MERGE_TAG = _YAML_TAG + "merge"
 
 
 def parse_mission(text: str, file: str = "<mission>") -> LoadedMission:
@@ -74,7 +146,7 @@ def _compose(text: str, file: str) -> yaml.MappingNode:
     """The YAML node tree of a one-document mission, or a located error."""
     last_line = text.count("\n") + 1
     try:
-        root = yaml.compose(text, Loader=_MissionLoader)
+        root = _MissionLoader(text).get_single_node()
     except yaml.reader.ReaderError as exc:
         line = text.count("\n", 0, exc.position) + 1
         raise MissionError(
@@ -89,8 +161,8 @@ def _compose(text: str, file: str) -> yaml.MappingNode:
         raise MissionError(file, line, (), f"YAML syntax error: {problem}") from None
     except yaml.YAMLError as exc:
         raise MissionError(file, None, (), f"YAML error: {exc}".splitlines()[0]) from None
-    except RecursionError:
-        raise MissionError(file, _too_deep_line(text), (), "YAML nested too deeply") from None
+    except _TooLargeError as exc:
+        raise MissionError(file, exc.mark.line + 1, (), f"too large: {exc.message}") from None
     if root is None or (isinstance(root, yaml.ScalarNode) and root.tag.endswith(":null")):
         raise MissionError(file, None, (), "the file is empty")
     if not isinstance(root, yaml.MappingNode):
@@ -98,31 +170,34 @@ def _compose(text: str, file: str) -> yaml.MappingNode:
     return root
 
 
-def _too_deep_line(text: str, limit: int = 100) -> int | None:
-    """First line where flow brackets nest deeper than ``limit`` (quotes ignored: a guess)."""
-    depth = 0
-    for number, line in enumerate(text.splitlines(), start=1):
-        for char in line:
-            depth += {"[": 1, "{": 1, "]": -1, "}": -1}.get(char, 0)
-            if depth > limit:
-                return number
-    return None
-
-
 class _NodeReader:
-    """Plain data from a YAML node tree, recording the line of every key and item."""
+    """Plain data from a YAML node tree, recording the line of every key and item.
+
+    An alias is read again at every use, so the values are counted as read: an alias bomb
+    stops at ``MAX_VALUES``, and a chain of aliases at ``MAX_DEPTH`` levels.
+    """
 
     def __init__(self, file: str, lines: dict[Path_, int]) -> None:
         self._file = file
         self._lines = lines
         self._constructor = _MissionLoader("")
         self._open: set[int] = set()  # nodes being read: an alias back to one is a loop
+        self._values = 0
 
     def _error(self, node: yaml.Node, path: Path_, message: str) -> MissionError:
         return MissionError(self._file, node.start_mark.line + 1, path, message)
 
+    def _count(self, node: yaml.Node, path: Path_) -> None:
+        self._values += 1
+        if self._values > MAX_VALUES:
+            message = f"too large: more than {MAX_VALUES} values once aliases are expanded"
+            raise self._error(node, path, message)
+        if len(path) >= MAX_DEPTH:
+            raise self._error(node, path, f"too large: nested deeper than {MAX_DEPTH} levels")
+
     def read(self, node: yaml.Node, path: Path_) -> object:
         self._lines.setdefault(path, node.start_mark.line + 1)
+        self._count(node, path)
         if id(node) in self._open:
             raise self._error(node, path, "an alias refers to itself")
         self._open.add(id(node))
@@ -130,20 +205,19 @@ class _NodeReader:
             if isinstance(node, yaml.MappingNode):
                 return self._mapping(node, path)
             if isinstance(node, yaml.SequenceNode):
+                self._expect_tag(node, path, "seq")
                 return [self.read(item, (*path, i)) for i, item in enumerate(node.value)]
             return self._scalar(node, path)
         finally:
             self._open.discard(id(node))
 
+    def _expect_tag(self, node: yaml.Node, path: Path_, kind: str) -> None:
+        if node.tag != _YAML_TAG + kind:
+            raise self._error(node, path, f"YAML tag {_short_tag(node.tag)} is not allowed")
+
     def _mapping(self, node: yaml.MappingNode, path: Path_) -> dict[str, object]:
-        try:
-            self._constructor.flatten_mapping(node)  # resolve "<<" merge keys
-        except yaml.YAMLError as exc:
-            raise self._error(
-                node, path, f"bad merge key: {getattr(exc, 'problem', exc)}"
-            ) from None
         result: dict[str, object] = {}
-        for key_node, value_node in node.value:
+        for key_node, value_node in self._pairs(node, path):
             key = self._scalar(key_node, path)
             if not isinstance(key, str):
                 raise self._error(key_node, path, f"key {key!r} must be a string")
@@ -153,17 +227,65 @@ class _NodeReader:
             result[key] = self.read(value_node, (*path, key))
         return result
 
+    def _pairs(self, node: yaml.MappingNode, path: Path_) -> list[tuple[yaml.Node, yaml.Node]]:
+        """A mapping's key-value pairs with "<<" merge keys resolved: its own keys come first,
+        then the merged mappings' keys it lacks (an earlier merged mapping wins)."""
+        self._expect_tag(node, path, "map")
+        own = [(key, value) for key, value in node.value if key.tag != _MERGE_TAG]
+        seen = {key.value for key, _ in own if isinstance(key, yaml.ScalarNode)}
+        pairs = list(own)
+        for key_node, value_node in node.value:
+            if key_node.tag != _MERGE_TAG:
+                continue
+            many = isinstance(value_node, yaml.SequenceNode)
+            sources = value_node.value if many else [value_node]
+            for source in sources:
+                self._count(source, path)
+                if not isinstance(source, yaml.MappingNode):
+                    message = "a merge key (<<) takes a mapping or a list of mappings"
+                    raise self._error(source, path, message)
+                if id(source) in self._open:
+                    raise self._error(source, path, "an alias refers to itself")
+                self._open.add(id(source))
+                try:
+                    merged = self._pairs(source, path)
+                finally:
+                    self._open.discard(id(source))
+                for key, value in merged:
+                    if not (isinstance(key, yaml.ScalarNode) and key.value in seen):
+                        seen.add(key.value)
+                        pairs.append((key, value))
+        return pairs
+
     def _scalar(self, node: yaml.Node, path: Path_) -> object:
         if not isinstance(node, yaml.ScalarNode):
             raise self._error(node, path, "a key must be a plain value")
+        if node.tag not in _SCALAR_TAGS:
+            raise self._error(node, path, f"YAML tag {_short_tag(node.tag)} is not allowed")
         try:
             value = self._constructor.construct_object(node)
         except (yaml.YAMLError, ValueError, TypeError) as exc:
             problem = getattr(exc, "problem", None) or str(exc)
             raise self._error(node, path, f"cannot read {node.value!r}: {problem}") from None
+        if isinstance(value, str) and not _encodable(value):
+            raise self._error(node, path, "text holds a lone surrogate (not a character)")
         if not isinstance(value, (str, int, float, bool, type(None))):
             return str(value)  # dates and the like: the schema calls them the wrong type
         return value
+
+
+def _short_tag(tag: str) -> str:
+    """'tag:yaml.org,2002:binary' → '!!binary'; local tags as written."""
+    return "!!" + tag[len(_YAML_TAG) :] if tag.startswith(_YAML_TAG) else tag
+
+
+def _encodable(text: str) -> bool:
+    """Whether ``text`` is made of characters (YAML escapes can produce lone surrogates)."""
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    return True
 
 
 def _first_error(

@@ -24,15 +24,31 @@ from pydantic import (
 
 from groundstation.vehicles import DEFAULT_PROFILE, PROFILES
 
+# Applied to the stripped text; no two repeats can split the same run of spaces, so a match
+# takes time linear in the text (a pattern like \s*\*?\s* is quadratic on a run of spaces).
 _PI_EXPRESSION = re.compile(
-    r"^\s*(?P<sign>[-+]?)\s*(?:(?P<num>\d+(?:\.\d*)?)\s*\*?\s*)?pi\s*(?:/\s*(?P<den>\d+(?:\.\d*)?))?\s*$"
+    r"(?P<sign>[-+]?)\s*(?:(?P<num>\d+(?:\.\d*)?)\s*(?:\*\s*)?)?pi(?:\s*/\s*(?P<den>\d+(?:\.\d*)?))?"
 )
+_ANGLE_TEXT_MAX = 32  # characters; '-3*pi/4' is 7
+
+# Bounds that keep every number physical (and the checker's work finite). See docs/missions.md.
+MAX_PLAN_S = 3600.0  # no battery flies a plan longer than an hour
+MAX_DISTANCE_M = 100.0  # a lab: positions within ±100 m, lengths up to 100 m
+MIN_BOX_SIZE_M = 0.01  # a cable cannot hold a box smaller than a centimetre
+MAX_MASS_KG = 1000.0
+MAX_FRICTION = 10.0  # rubber on concrete is about 1
+MAX_DENSITY_KG_M = 1.0  # a chain; the quads lift a few grams per metre
+MAX_ANGLE_RAD = 100.0 * math.pi  # fifty turns
+MAX_FACES = 20  # per roll step
+MAX_STEPS = 100  # per plan: an hour is 36 s a step
 
 
 def _parse_angle(value: object) -> object:
     """'pi/12', '-3*pi/4', '2pi' → radians; anything else is left to the float validator."""
     if isinstance(value, str):
-        match = _PI_EXPRESSION.match(value.lower().replace("π", "pi"))
+        if len(value) > _ANGLE_TEXT_MAX:
+            raise ValueError(f"{len(value)} characters is too long for an angle")
+        match = _PI_EXPRESSION.fullmatch(value.lower().replace("π", "pi").strip())
         if match is None:
             raise ValueError(f"'{value}' is not an angle: use radians or an expression like pi/12")
         denominator = float(match["den"] or 1.0)
@@ -54,11 +70,17 @@ class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
-Angle = Annotated[float, BeforeValidator(_parse_angle)]
-Positive = Annotated[float, Field(gt=0.0)]
+Angle = Annotated[float, BeforeValidator(_parse_angle), Field(ge=-MAX_ANGLE_RAD, le=MAX_ANGLE_RAD)]
 NonNegative = Annotated[float, Field(ge=0.0)]
-Vec2 = tuple[float, float]
-Vec3 = tuple[float, float, float]
+Duration = Annotated[float, Field(gt=0.0, le=MAX_PLAN_S)]  # s; at least a mocap frame: semantics
+Length = Annotated[float, Field(gt=0.0, le=MAX_DISTANCE_M)]  # m
+Height = Annotated[float, Field(ge=0.0, le=MAX_DISTANCE_M)]  # m
+BoxSize = Annotated[float, Field(ge=MIN_BOX_SIZE_M, le=MAX_DISTANCE_M)]  # m
+Friction = Annotated[float, Field(ge=0.0, le=MAX_FRICTION)]
+Coordinate = Annotated[float, Field(ge=-MAX_DISTANCE_M, le=MAX_DISTANCE_M)]  # m, world
+Vec2 = tuple[Coordinate, Coordinate]
+Vec3 = tuple[Coordinate, Coordinate, Coordinate]
+Gains3 = tuple[float, float, float]
 VehicleName = Literal["cf1", "cf2"]
 
 
@@ -98,8 +120,8 @@ class MocapSpec(_Model):
     bodies: dict[Literal["cf1", "cf2", "box"], Annotated[str, Field(min_length=1)]] = Field(
         default_factory=lambda: {"cf1": "cf1", "cf2": "cf2", "box": "box"}
     )
-    noise_std_m: NonNegative = 0.0
-    latency_s: NonNegative = 0.0
+    noise_std_m: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
+    latency_s: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
     dropout_rate: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.0
 
     @field_validator("bodies")
@@ -120,16 +142,16 @@ class MocapSpec(_Model):
 class CableSpec(_Model):
     """The inextensible cable joining the two quads' centres of mass."""
 
-    length_m: Positive
-    linear_density_kg_m: NonNegative = 0.01
-    friction: NonNegative = 0.8
+    length_m: Length
+    linear_density_kg_m: Annotated[float, Field(ge=0.0, le=MAX_DENSITY_KG_M)] = 0.01
+    friction: Friction = 0.8
 
 
 class BoxSpec(_Model):
     """The box: size (width along its y, length along its x, height), mass, resting pose."""
 
-    size_m: tuple[Positive, Positive, Positive]
-    mass_kg: Positive
+    size_m: tuple[BoxSize, BoxSize, BoxSize]
+    mass_kg: Annotated[float, Field(gt=0.0, le=MAX_MASS_KG)]
     initial_position_m: Vec2
     initial_yaw_rad: Angle = 0.0
 
@@ -140,7 +162,7 @@ class ZoneSpec(_Model):
     name: str | None = None
     min_m: Vec2
     max_m: Vec2
-    friction: NonNegative
+    friction: Friction
 
     @model_validator(mode="after")
     def _ordered(self) -> ZoneSpec:
@@ -152,7 +174,7 @@ class ZoneSpec(_Model):
 class SurfaceSpec(_Model):
     """Floor friction: a default and rectangular zones (a later zone wins where they overlap)."""
 
-    friction: NonNegative
+    friction: Friction
     zones: tuple[ZoneSpec, ...] = ()
 
     def friction_at(self, x: float, y: float) -> float:
@@ -183,10 +205,10 @@ class GeofenceSpec(_Model):
 class SafetySpec(_Model):
     """Limits the safety layer enforces on every setpoint and on lost inputs."""
 
-    min_altitude_m: NonNegative = 0.15
+    min_altitude_m: Height = 0.15
     geofence: GeofenceSpec = GeofenceSpec()
-    mocap_timeout_s: Positive = 0.1
-    land_after_s: Positive = 0.5
+    mocap_timeout_s: Annotated[float, Field(gt=0.0, le=10.0)] = 0.1
+    land_after_s: Annotated[float, Field(gt=0.0, le=60.0)] = 0.5
     max_span_ratio: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.95
 
     @model_validator(mode="after")
@@ -201,9 +223,9 @@ class SafetySpec(_Model):
 class BoxPositionGains(_Model):
     """Box-level PID of the paper's eq. 6, per world axis (N/m, N·s/m, N/(m·s))."""
 
-    kp: Vec3 = (1.2, 1.2, 0.0)
-    kv: Vec3 = (0.6, 0.6, 0.0)
-    ki: Vec3 = (0.3, 0.3, 0.0)
+    kp: Gains3 = (1.2, 1.2, 0.0)
+    kv: Gains3 = (0.6, 0.6, 0.0)
+    ki: Gains3 = (0.3, 0.3, 0.0)
     integral_limit_n: NonNegative = 0.3
 
 
@@ -230,8 +252,8 @@ class ContactSpec(_Model):
 
     gamma_rad: Annotated[Angle, Field(gt=0.0, lt=math.pi / 2)] = math.pi / 12
     alpha_rad: Annotated[Angle, Field(ge=0.0, lt=math.pi / 2)] = math.pi / 4
-    height_m: NonNegative
-    leg_length_m: Positive | None = None
+    height_m: Height
+    leg_length_m: Length | None = None
 
 
 def default_drag_contact() -> ContactSpec:
@@ -248,7 +270,7 @@ class LineSpec(_Model):
     type: Literal["line"]
     start_m: Vec2 | None = None
     end_m: Vec2
-    duration_s: Positive
+    duration_s: Duration
     timing: Literal["linear", "min_jerk"] = "min_jerk"
     yaw_rad: Angle | None = None
 
@@ -258,10 +280,10 @@ class ArcSpec(_Model):
 
     type: Literal["arc"]
     center_m: Vec2
-    radius_m: Positive
+    radius_m: Length
     start_angle_rad: Angle
     sweep_rad: Angle
-    duration_s: Positive
+    duration_s: Duration
     timing: Literal["linear", "min_jerk"] = "linear"
     yaw_rad: Angle | None = None
 
@@ -277,7 +299,7 @@ class WaypointsSpec(_Model):
 
     type: Literal["waypoints"]
     points_m: Annotated[tuple[Vec2, ...], Field(min_length=2)]
-    times_s: tuple[float, ...]
+    times_s: tuple[Annotated[float, Field(ge=0.0, le=MAX_PLAN_S)], ...]
     yaw_rad: tuple[Angle, ...] | None = None
 
     @model_validator(mode="after")
@@ -298,8 +320,8 @@ class TakeoffStep(_Model):
     """Both quads climb straight up from where they stand to ``height_m``."""
 
     action: Literal["takeoff"]
-    height_m: Positive
-    duration_s: Positive = 3.0
+    height_m: Length
+    duration_s: Duration = 3.0
 
 
 class MoveStep(_Model):
@@ -308,8 +330,8 @@ class MoveStep(_Model):
     action: Literal["move"]
     lowest_point_m: Vec3
     yaw_rad: Angle
-    span_m: Positive
-    duration_s: Positive
+    span_m: Length
+    duration_s: Duration
 
 
 class DragStep(_Model):
@@ -325,10 +347,10 @@ class RollStep(_Model):
     """Tip the box over its front edge, ``faces`` times or by ``angle_rad`` in all."""
 
     action: Literal["roll"]
-    faces: Annotated[int, Field(ge=1, le=20)] | None = None
-    angle_rad: Annotated[Angle, Field(gt=0.0)] | None = None
+    faces: Annotated[int, Field(ge=1, le=MAX_FACES)] | None = None
+    angle_rad: Annotated[Angle, Field(gt=0.0, le=MAX_FACES * math.pi / 2)] | None = None
     heading_rad: Angle | None = None
-    duration_per_face_s: Positive = 4.0
+    duration_per_face_s: Duration = 4.0
     contact: ContactSpec = Field(default_factory=default_roll_contact)
     max_retries: Annotated[int, Field(ge=0, le=10)] = 2
 
@@ -349,7 +371,7 @@ class AutoStep(_Model):
 
     action: Literal["auto"]
     target_m: Vec2
-    duration_s: Positive
+    duration_s: Duration
     drag_contact: ContactSpec = Field(default_factory=default_drag_contact)
     roll_contact: ContactSpec = Field(default_factory=default_roll_contact)
     max_retries: Annotated[int, Field(ge=0, le=10)] = 2
@@ -359,14 +381,14 @@ class HoldStep(_Model):
     """Hover in place."""
 
     action: Literal["hold"]
-    duration_s: Positive
+    duration_s: Duration
 
 
 class LandStep(_Model):
     """Descend straight down and stop the motors."""
 
     action: Literal["land"]
-    duration_s: Positive = 3.0
+    duration_s: Duration = 3.0
 
 
 Step = Annotated[
@@ -388,7 +410,7 @@ class Mission(_Model):
     surface: SurfaceSpec
     safety: SafetySpec = SafetySpec()
     controller: ControllerSpec = ControllerSpec()
-    plan: Annotated[tuple[Step, ...], Field(min_length=1)]
+    plan: Annotated[tuple[Step, ...], Field(min_length=1, max_length=MAX_STEPS)]
 
     def vehicle(self, name: str) -> VehicleSpec:
         """The vehicle called ``name`` (cf1 or cf2)."""

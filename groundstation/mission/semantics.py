@@ -8,6 +8,7 @@ a box that slides where it should tip, a near-taut span, setpoints the safety la
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Iterator
 
@@ -33,12 +34,17 @@ from groundstation.mission.plan import (
     vehicle_profiles,
 )
 from groundstation.mission.schema import (
+    MAX_FACES,
+    MAX_PLAN_S,
+    AutoStep,
     ContactSpec,
     DragStep,
     Mission,
     MoveStep,
     RollStep,
+    Step,
     TakeoffStep,
+    WaypointsSpec,
 )
 from groundstation.mission.source import Finding, LoadedMission, Path_
 from groundstation.trajectories import TipProfile
@@ -49,12 +55,17 @@ _URI_SCHEMES = {
     "mavlink": ("udp:", "udpin:", "udpout:", "tcp:", "tcpin:", "serial:", "/dev/", "COM"),
 }
 _PATH_START_TOLERANCE_M = 0.05
-_SAMPLE_PERIOD_S = 0.05
+_SAMPLE_PERIOD_S = 0.05  # geofence samples along a box step...
+_MAX_SAMPLES = 1000  # ...stretched so that the plan's box steps have at most this many
 _MIN_THRUST_MARGIN = 1.3
 
 
 def check_geometry(loaded: LoadedMission) -> None:
     """Raise the first error that makes the mission impossible to fly.
+
+    The checks that bound the work of resolving the plan (durations of at least a mocap
+    frame, ``auto`` targets inside the geofence) come before it is resolved, and the plan's
+    length and face counts before its paths are sampled against the geofence.
 
     Raises:
         MissionError: located at the offending field.
@@ -62,8 +73,10 @@ def check_geometry(loaded: LoadedMission) -> None:
     mission = loaded.mission
     _check_fleet(loaded)
     _check_plan_order(loaded)
+    _check_box(loaded)
     for index, spec in enumerate(mission.plan):
         path: Path_ = ("plan", index)
+        _check_durations(loaded, spec, path)
         match spec:
             case MoveStep():
                 if spec.span_m >= mission.cable.length_m:
@@ -77,15 +90,106 @@ def check_geometry(loaded: LoadedMission) -> None:
             case TakeoffStep():
                 if spec.height_m >= mission.safety.geofence.max_m[2]:
                     raise loaded.error((*path, "height_m"), "take-off height is above the geofence")
+            case AutoStep():
+                centre = (*spec.target_m, mission.box.size_m[2] / 2.0)
+                if not mission.safety.geofence.contains(centre):
+                    raise loaded.error((*path, "target_m"), "the target is outside the geofence")
         for name in ("contact", "drag_contact", "roll_contact"):
             contact = getattr(spec, name, None)
             if isinstance(contact, ContactSpec):
                 _check_contact(loaded, contact, (*path, name))
-    for step in build_plan(mission):
-        for what, point in _step_points(mission, step):
+    plan = build_plan(mission)
+    _check_plan_length(loaded, plan)
+    box_time = sum(step.duration_s for step in plan if step.contact is not None)
+    period = max(_SAMPLE_PERIOD_S, box_time / _MAX_SAMPLES)
+    for step in plan:
+        for what, point in _step_points(mission, step, period):
             if not mission.safety.geofence.contains(tuple(point)):
                 where = ", ".join(f"{v:.2f}" for v in point)
                 raise loaded.error(("plan", step.index), f"{what} leaves the geofence at ({where})")
+
+
+def _check_durations(loaded: LoadedMission, spec: Step, path: Path_) -> None:
+    """Every duration of a step lasts at least one mocap frame: the station's tick."""
+    durations: list[tuple[Path_, float]] = []
+    if isinstance(spec, DragStep) and isinstance(spec.path, WaypointsSpec):
+        times = spec.path.times_s
+        durations = [
+            ((*path, "path", "times_s", k), later - earlier)
+            for k, (earlier, later) in enumerate(itertools.pairwise(times), start=1)
+        ]
+    elif isinstance(spec, DragStep):
+        durations = [((*path, "path", "duration_s"), spec.path.duration_s)]
+    elif isinstance(spec, RollStep):
+        durations = [((*path, "duration_per_face_s"), spec.duration_per_face_s)]
+    else:
+        durations = [((*path, "duration_s"), spec.duration_s)]
+    rate = loaded.mission.mocap.rate_hz
+    for where, duration in durations:
+        if duration * rate < 1.0:
+            after = " after the time before it" if where[-1] != "duration_s" else ""
+            raise loaded.error(
+                where,
+                f"{duration:.3g} s{after} is shorter than one mocap frame "
+                f"({1000.0 / rate:.3g} ms at {rate:g} Hz)",
+            )
+
+
+def _check_plan_length(loaded: LoadedMission, plan: tuple[PlannedStep, ...]) -> None:
+    """At most an hour of plan, ``MAX_FACES`` per roll, each face at least a mocap frame."""
+    rate = loaded.mission.mocap.rate_hz
+    total = 0.0
+    for step in plan:
+        path: Path_ = ("plan", step.index)
+        if step.roll is not None and step.roll.faces > MAX_FACES:
+            message = f"rolls {step.roll.faces} faces to get there; a roll does at most {MAX_FACES}"
+            raise loaded.error(path, message)
+        if step.roll is not None and step.roll.duration_per_face_s * rate < 1.0:
+            message = (
+                f"{step.roll.duration_per_face_s:.3g} s a face is shorter than one mocap frame "
+                f"({1000.0 / rate:.3g} ms at {rate:g} Hz)"
+            )
+            raise loaded.error(path, message)
+        total += step.duration_s
+        if total > MAX_PLAN_S:
+            message = (
+                f"the plan lasts {total:.0f} s by the end of this step: "
+                f"more than {MAX_PLAN_S / 60:g} minutes, longer than any battery"
+            )
+            raise loaded.error(path, message)
+
+
+def _check_box(loaded: LoadedMission) -> None:
+    """The cable can reach around the box, and no vehicle stands inside it."""
+    mission = loaded.mission
+    box = box_geometry(mission)
+    works_box = any(isinstance(spec, DragStep | RollStep | AutoStep) for spec in mission.plan)
+    if works_box and box.width_m >= mission.cable.length_m:
+        raise loaded.error(
+            ("box", "size_m"),
+            f"the box is {box.width_m:g} m wide: the {mission.cable.length_m:g} m cable "
+            "cannot run across its rear face to both quads",
+        )
+    yaw = mission.box.initial_yaw_rad
+    x, y = mission.box.initial_position_m
+    for index, position in enumerate(initial_vehicle_positions(mission)):
+        dx, dy = position[0] - x, position[1] - y
+        along = dx * math.cos(yaw) + dy * math.sin(yaw)
+        across = -dx * math.sin(yaw) + dy * math.cos(yaw)
+        inside = (
+            abs(along) < box.length_m / 2.0
+            and abs(across) < box.width_m / 2.0
+            and position[2] < box.height_m
+        )
+        if inside:
+            vehicle = mission.fleet.vehicles[index]
+            where: Path_ = ("fleet", "vehicles", index)
+            given = vehicle.initial_position_m is not None
+            raise loaded.error(
+                (*where, "initial_position_m") if given else where,
+                f"{vehicle.name} would start inside the box"
+                + ("" if given else " (0.8 m behind its centre by default)"),
+            )
 
 
 def _check_fleet(loaded: LoadedMission) -> None:
@@ -229,15 +333,17 @@ def pull_warnings(step: PlannedStep, floor_m: float) -> Iterator[str]:
         )
 
 
-def _step_points(mission: Mission, step: PlannedStep) -> Iterator[tuple[str, np.ndarray]]:
-    """Sampled world positions of the box and both quads during a drag or roll.
+def _step_points(
+    mission: Mission, step: PlannedStep, period_s: float
+) -> Iterator[tuple[str, np.ndarray]]:
+    """World positions of the box and both quads during a drag or roll, every ``period_s``.
 
     During a roll only the box's sweep and the quads' approach places are checked: how the
     quads follow a tipping box is the controller's business, held above the floor by safety.
     """
     if step.contact is None:
         return
-    for reference, box in _box_references(mission, step):
+    for reference, box in _box_references(mission, step, period_s):
         yield "the box", reference.position
         if box is not None:
             for name, offset in zip(("cf1", "cf2"), quad_offsets(box, step.contact), strict=True):
@@ -245,12 +351,12 @@ def _step_points(mission: Mission, step: PlannedStep) -> Iterator[tuple[str, np.
 
 
 def _box_references(
-    mission: Mission, step: PlannedStep
+    mission: Mission, step: PlannedStep, period_s: float
 ) -> Iterator[tuple[BoxReference, BoxGeometry | None]]:
     """Box references along the step, each with the box geometry where quads are checked."""
     if step.box_path is not None:
         box = box_geometry(mission)
-        for t in np.arange(0.0, step.box_path.duration_s + _SAMPLE_PERIOD_S, _SAMPLE_PERIOD_S):
+        for t in np.arange(0.0, step.box_path.duration_s + period_s, period_s):
             sample = step.box_path.sample(float(t))
             yield reference_along(sample), box
     if step.roll is not None:
@@ -262,7 +368,7 @@ def _box_references(
         for box, pose in faces:
             centre = np.array([pose.x_m, pose.y_m, box.height_m / 2.0])
             pivot = box_pivot(box, centre, roll.heading_rad)
-            for t in np.arange(0.0, profile.duration_s, _SAMPLE_PERIOD_S):
+            for t in np.arange(0.0, profile.duration_s, period_s):
                 tip = profile.sample(float(t))
                 reference = tipping_reference(
                     box,

@@ -1,7 +1,8 @@
 """A validated mission together with where each of its fields stands in the file.
 
 Errors and warnings about a mission are located by file, 1-based line and field path, and
-print as ``FILE:LINE: field.path: what is wrong``.
+print as ``FILE:LINE: field.path: what is wrong`` — always one line: characters that do not
+print (a newline in a file name, a control character in a key) are shown escaped, as ``\\n``.
 """
 
 from __future__ import annotations
@@ -25,7 +26,8 @@ class Finding:
     def __str__(self) -> str:
         where = self.file if self.line is None else f"{self.file}:{self.line}"
         field = format_path(self.path)
-        return f"{where}: {field}: {self.message}" if field else f"{where}: {self.message}"
+        text = f"{where}: {field}: {self.message}" if field else f"{where}: {self.message}"
+        return printable(text)
 
 
 class MissionError(Exception):
@@ -34,6 +36,13 @@ class MissionError(Exception):
     def __init__(self, file: str, line: int | None, path: Path_, message: str) -> None:
         self.finding = Finding(file, line, path, message)
         super().__init__(str(self.finding))
+
+
+def printable(text: str) -> str:
+    """``text`` with every character that does not print escaped as Python would (``\\n``)."""
+    if text.isprintable():
+        return text
+    return "".join(char if char.isprintable() else ascii(char)[1:-1] for char in text)
 
 
 def format_path(path: Path_) -> str:

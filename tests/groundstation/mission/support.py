@@ -6,11 +6,17 @@ every expected line number is derived from the text that was written, never type
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import signal
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-from groundstation.mission import LoadedMission, parse_mission
+from groundstation.mission import LoadedMission, MissionError, parse_mission
+from groundstation.mission.plan import build_plan
+from groundstation.mission.semantics import physics_warnings
+from groundstation.mission.summary import describe_mission
 
 ROOT = Path(__file__).resolve().parents[3]
 MISSIONS = ROOT / "missions"
@@ -115,3 +121,52 @@ HOVER = mission_text("hover")
 DRAG = mission_text("drag_semicircle")
 DRAG_ROLL = mission_text("drag_then_roll")
 ROLL = mission_text("roll")
+
+
+class TooSlowError(AssertionError):
+    """A mission took longer to answer than it may."""
+
+
+@contextmanager
+def time_limit(seconds: float) -> Iterator[None]:
+    """Fail the block if it runs longer than ``seconds`` of wall time.
+
+    An interval timer interrupts a hang (even a blocking open), so a regression fails the
+    test instead of stalling the suite.
+    """
+
+    def expire(signum: int, frame: object) -> None:
+        raise TooSlowError(f"no answer within {seconds} s")
+
+    previous = signal.signal(signal.SIGALRM, expire)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    start = time.monotonic()
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGALRM, previous)
+    elapsed = time.monotonic() - start
+    assert elapsed < seconds, f"answered after {elapsed:.1f} s"
+
+
+def answer(text: str, file: str = "hostile.yaml", seconds: float = 2.0) -> MissionError | None:
+    """Check mission text as ``catenary check`` does, within ``seconds`` of wall time.
+
+    Returns the MissionError (None for a valid mission) after asserting it is one line naming
+    the file; any other exception, or a longer answer, fails the test.
+    """
+    error = None
+    with time_limit(seconds):
+        try:
+            loaded_mission = parse_mission(text, file)
+            build_plan(loaded_mission.mission)
+            physics_warnings(loaded_mission)
+            list(describe_mission(loaded_mission.mission))
+        except MissionError as exc:
+            error = exc
+    if error is not None:
+        message = str(error)
+        assert len(message.splitlines()) == 1, message
+        assert message.startswith(file), message
+    return error

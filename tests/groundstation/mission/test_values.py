@@ -40,7 +40,7 @@ OUT_OF_RANGE = [
         "size_m: [0.155, 0.155, 0.155]",
         "size_m: [0.155, 0.0, 0.155]",
         "box.size_m[1]",
-        "greater than 0",
+        "at least 0.01",
         id="zero-box-length",
     ),
     pytest.param(
