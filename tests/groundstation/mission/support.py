@@ -128,36 +128,41 @@ class TooSlowError(AssertionError):
 
 
 @contextmanager
-def time_limit(seconds: float) -> Iterator[None]:
-    """Fail the block if it runs longer than ``seconds`` of wall time.
+def time_limit(cpu_s: float = 2.0, wall_s: float = 10.0) -> Iterator[None]:
+    """Fail the block if it uses more than ``cpu_s`` of CPU time or ``wall_s`` of wall time.
 
-    An interval timer interrupts a hang (even a blocking open), so a regression fails the
-    test instead of stalling the suite.
+    CPU time is what a hostile file could waste and does not grow when other processes load
+    the machine; the looser wall-time bound catches blocking (a FIFO with no writer). Interval
+    timers interrupt either, so a regression fails the test instead of stalling the suite.
     """
 
     def expire(signum: int, frame: object) -> None:
-        raise TooSlowError(f"no answer within {seconds} s")
+        clock = "CPU" if signum == signal.SIGPROF else "wall"
+        raise TooSlowError(f"no answer within {cpu_s if clock == 'CPU' else wall_s} s {clock}")
 
-    previous = signal.signal(signal.SIGALRM, expire)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    start = time.monotonic()
+    previous = {sig: signal.signal(sig, expire) for sig in (signal.SIGPROF, signal.SIGALRM)}
+    signal.setitimer(signal.ITIMER_PROF, cpu_s)
+    signal.setitimer(signal.ITIMER_REAL, wall_s)
+    start = time.process_time()
     try:
         yield
     finally:
+        signal.setitimer(signal.ITIMER_PROF, 0.0)
         signal.setitimer(signal.ITIMER_REAL, 0.0)
-        signal.signal(signal.SIGALRM, previous)
-    elapsed = time.monotonic() - start
-    assert elapsed < seconds, f"answered after {elapsed:.1f} s"
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    used = time.process_time() - start
+    assert used < cpu_s, f"answered after {used:.1f} s of CPU time"
 
 
-def answer(text: str, file: str = "hostile.yaml", seconds: float = 2.0) -> MissionError | None:
-    """Check mission text as ``catenary check`` does, within ``seconds`` of wall time.
+def answer(text: str, file: str = "hostile.yaml") -> MissionError | None:
+    """Check mission text as ``catenary check`` does, within :func:`time_limit`.
 
     Returns the MissionError (None for a valid mission) after asserting it is one line naming
     the file; any other exception, or a longer answer, fails the test.
     """
     error = None
-    with time_limit(seconds):
+    with time_limit():
         try:
             loaded_mission = parse_mission(text, file)
             build_plan(loaded_mission.mission)

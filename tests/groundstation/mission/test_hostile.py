@@ -222,7 +222,7 @@ def test_file_larger_than_the_limit(check: Check) -> None:
 def test_fifo_is_refused_without_blocking(check: Check, tmp_path: Path) -> None:
     fifo = tmp_path / "mission.yaml"
     os.mkfifo(fifo)
-    with time_limit(2.0):
+    with time_limit():
         result = check(path=fifo)
     assert_error(result, None, "", "is not a regular file")
 
