@@ -136,7 +136,8 @@ def _check_durations(loaded: LoadedMission, spec: Step, path: Path_) -> None:
 
 
 def _check_plan_length(loaded: LoadedMission, plan: tuple[PlannedStep, ...]) -> None:
-    """At most an hour of plan, ``MAX_FACES`` per roll, each face at least a mocap frame."""
+    """At most an hour of plan, ``MAX_FACES`` per roll, each face at least a mocap frame, and
+    a roll's contact on the box as it stands at every face."""
     rate = loaded.mission.mocap.rate_hz
     total = 0.0
     for step in plan:
@@ -150,6 +151,8 @@ def _check_plan_length(loaded: LoadedMission, plan: tuple[PlannedStep, ...]) -> 
                 f"({1000.0 / rate:.3g} ms at {rate:g} Hz)"
             )
             raise loaded.error(path, message)
+        if step.roll is not None and step.contact is not None:
+            _check_roll_contact(loaded, step)
         total += step.duration_s
         if total > MAX_PLAN_S:
             message = (
@@ -157,6 +160,22 @@ def _check_plan_length(loaded: LoadedMission, plan: tuple[PlannedStep, ...]) -> 
                 f"more than {MAX_PLAN_S / 60:g} minutes, longer than any battery"
             )
             raise loaded.error(path, message)
+
+
+def _check_roll_contact(loaded: LoadedMission, step: PlannedStep) -> None:
+    """Each quarter turn stands the box on another face: the contact must fit every height."""
+    assert step.roll is not None and step.contact is not None
+    name = "roll_contact" if isinstance(step.spec, AutoStep) else "contact"
+    faces = roll_face_starts(
+        box_geometry(loaded.mission), step.box_start, step.roll.heading_rad, step.roll.faces
+    )
+    for turns, (box, _) in enumerate(faces):
+        if step.contact.height_m > box.height_m:
+            raise loaded.error(
+                ("plan", step.index, name, "height_m"),
+                f"contact height {step.contact.height_m:g} m is above the box's "
+                f"{box.height_m:g} m top after {turns} quarter turns",
+            )
 
 
 def _check_box(loaded: LoadedMission) -> None:

@@ -25,11 +25,11 @@ from tests.groundstation.mission.support import (
 def magnitude(low: float, high: float) -> st.SearchStrategy[float]:
     """Positive numbers spread over the decades from ``low`` to ``high`` (log-uniform)."""
     exponents = st.floats(min_value=math.log10(low), max_value=math.log10(high))
-    return exponents.map(lambda e: 10.0**e) | st.sampled_from([low, high])
+    return exponents.map(lambda e: 10.0**e)
 
 
-SIZE = magnitude(1e-4, 1e3)
-NUMBER = st.floats(allow_nan=False, allow_infinity=False, min_value=-1e4, max_value=1e4)
+SIZE = magnitude(5e-3, 150.0)
+NUMBER = st.floats(min_value=-10.0, max_value=10.0)  # past the ranges of angles and the fence
 
 
 PLACES = {
@@ -57,13 +57,29 @@ def mission(values: dict[str, float]) -> str:
 
 @settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
-    w=SIZE, l=SIZE, h=SIZE, mass=magnitude(1e-6, 1e5), cable=magnitude(1e-3, 1e3),
-    drag_h=magnitude(1e-4, 10.0), roll_h=magnitude(1e-4, 10.0),
-    gamma=NUMBER, alpha=NUMBER, drag_s=magnitude(1e-6, 1e5), face_s=magnitude(1e-6, 1e5),
-    auto_s=magnitude(1e-6, 1e5), x=NUMBER, y=NUMBER,
+    w=SIZE, l=SIZE, h=SIZE, mass=magnitude(1e-4, 2e3), cable=magnitude(0.05, 200.0),
+    drag_h=magnitude(1e-4, 2.0), roll_h=magnitude(1e-4, 2.0),
+    gamma=st.floats(0.01, 1.56) | NUMBER, alpha=st.floats(0.0, 1.56) | NUMBER,
+    drag_s=magnitude(1e-3, 1e4), face_s=magnitude(1e-3, 1e4), auto_s=magnitude(1e-3, 1e4),
+    x=st.floats(-2.5, 2.5) | NUMBER, y=st.floats(-2.5, 2.5) | NUMBER,
 )  # fmt: skip
 def test_any_geometry_is_a_mission_or_one_located_error(**values: float) -> None:
+    # Most draws are in range, so the checks past the schema (geometry, plan, physics) run.
     answer(mission(values))  # any exception but a one-line MissionError fails
+
+
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    w=st.floats(0.02, 0.8), l=st.floats(0.02, 0.8), h=st.floats(0.02, 0.8),
+    mass=magnitude(0.005, 5.0), cable=st.floats(0.3, 3.0),
+    drag_h=st.floats(0.0, 0.5), roll_h=st.floats(0.0, 0.5),
+    gamma=st.floats(0.01, 1.56), alpha=st.floats(0.0, 1.56),
+    drag_s=st.floats(0.5, 60.0), face_s=st.floats(0.5, 20.0), auto_s=st.floats(0.5, 60.0),
+    x=st.floats(-1.5, 1.5), y=st.floats(-1.5, 1.5),
+)  # fmt: skip
+def test_any_lab_sized_geometry_is_a_mission_or_one_located_error(**values: float) -> None:
+    # Lab-sized numbers: many missions are valid, so the plan and its warnings are built too.
+    answer(mission(values))
 
 
 # --------------------------------------------------------------------------------------------
@@ -88,4 +104,17 @@ def test_box_over_the_vehicles(check: Check) -> None:
     assert_error(
         result, line_of(text, "initial_position_m: [-0.8, -0.3"),
         "fleet.vehicles[0].initial_position_m", "cf1 would start inside the box",
+    )  # fmt: skip
+
+
+def test_roll_contact_above_the_box_once_it_lies_down(check: Check) -> None:
+    # Found by the property test: a tall box lies down after one quarter turn, so a contact
+    # that fits it standing is above its top on the second face (a ValueError before).
+    text = edit(DRAG_ROLL, "size_m: [0.155, 0.155, 0.155]", "size_m: [0.155, 0.155, 0.3]")
+    text = edit(text, "    faces: 1\n", "    faces: 2\n")
+    text = edit(text, "      height_m: 0.12", "      height_m: 0.2")
+    result = check(text)
+    assert_error(
+        result, line_of(text, "height_m: 0.2"), "plan[3].contact.height_m",
+        "contact height 0.2 m is above the box's 0.155 m top after 1 quarter turns",
     )  # fmt: skip
