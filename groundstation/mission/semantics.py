@@ -33,6 +33,7 @@ from groundstation.mission.plan import (
     roll_face_starts,
     vehicle_profiles,
 )
+from groundstation.mission.plausibility import heavy_cable_field, plausibility_warnings
 from groundstation.mission.schema import (
     MAX_FACES,
     MAX_PLAN_S,
@@ -48,6 +49,7 @@ from groundstation.mission.schema import (
 )
 from groundstation.mission.source import Finding, LoadedMission, Path_
 from groundstation.trajectories import TipProfile
+from groundstation.vehicles import VehicleProfile
 
 _URI_SCHEMES = {
     "sim": ("sim://",),
@@ -230,15 +232,19 @@ def _check_fleet(loaded: LoadedMission) -> None:
         position = vehicle.initial_position_m
         if position is not None and not mission.safety.geofence.contains(position):
             raise loaded.error((*path, "initial_position_m"), "outside the geofence")
-    cable_share = mission.cable.linear_density_kg_m * GRAVITY_M_S2 * mission.cable.length_m / 2
     for profile in vehicle_profiles(mission):
-        needed = profile.weight_n + cable_share
+        needed = profile.weight_n + _cable_share_n(mission, mission.cable.linear_density_kg_m)
         if profile.max_thrust_n <= needed:
             message = (
-                f"a {profile.name} cannot lift itself and half this cable: needs "
+                f"a {profile.name} cannot lift itself and half this "
+                f"{mission.cable.length_m:g} m cable: needs "
                 f"{needed:.2f} N, has {profile.max_thrust_n:.2f} N"
             )
-            raise loaded.error(("cable", "linear_density_kg_m"), message)
+
+            def too_heavy(density: float, profile: VehicleProfile = profile) -> bool:
+                return profile.max_thrust_n <= profile.weight_n + _cable_share_n(mission, density)
+
+            raise loaded.error(heavy_cable_field(mission, too_heavy), message)
     cf1, cf2 = initial_vehicle_positions(mission)
     gap = float(np.linalg.norm(cf2 - cf1))
     if gap >= mission.cable.length_m:
@@ -289,7 +295,8 @@ def physics_warnings(loaded: LoadedMission) -> list[Finding]:
     length = mission.cable.length_m
     ratio = mission.safety.max_span_ratio
     floor = mission.safety.min_altitude_m
-    for step in build_plan(mission):
+    plan = build_plan(mission)
+    for step in plan:
         path: Path_ = ("plan", step.index)
         spec = step.spec
         if isinstance(spec, MoveStep):
@@ -314,19 +321,33 @@ def physics_warnings(loaded: LoadedMission) -> list[Finding]:
         if isinstance(spec, RollStep) and step.roll is not None and step.roll.final_tip_rad:
             message = "not a whole number of faces: the box is left balanced on its edge"
             found.append(loaded.warning((*path, "angle_rad"), message))
-    cable_share = mission.cable.linear_density_kg_m * GRAVITY_M_S2 * length / 2
-    for profile in vehicle_profiles(mission):
-        margin = profile.max_thrust_n / (profile.weight_n + cable_share)
+    for profile in {profile.name: profile for profile in vehicle_profiles(mission)}.values():
+        margin = _thrust_margin(mission, profile, mission.cable.linear_density_kg_m)
         if margin < _MIN_THRUST_MARGIN:
             message = (
                 f"a {profile.name} with half this cable has thrust/weight {margin:.2f}: "
                 "too little to control it"
             )
-            found.append(loaded.warning(("cable", "linear_density_kg_m"), message))
+
+            def too_heavy(density: float, profile: VehicleProfile = profile) -> bool:
+                return _thrust_margin(mission, profile, density) < _MIN_THRUST_MARGIN
+
+            found.append(loaded.warning(heavy_cable_field(mission, too_heavy), message))
+    found.extend(plausibility_warnings(loaded, plan))
     if mission.plan[-1].action != "land":
         message = "the plan does not end with land; the station lands after it"
         found.append(loaded.warning(("plan", len(mission.plan) - 1), message))
     return found
+
+
+def _cable_share_n(mission: Mission, density_kg_m: float) -> float:
+    """Weight of half the mission's cable at a linear density (N): what each quad carries."""
+    return density_kg_m * GRAVITY_M_S2 * mission.cable.length_m / 2.0
+
+
+def _thrust_margin(mission: Mission, profile: VehicleProfile, density_kg_m: float) -> float:
+    """Thrust over the weight a quad carries: itself and half the cable."""
+    return profile.max_thrust_n / (profile.weight_n + _cable_share_n(mission, density_kg_m))
 
 
 def pull_warnings(step: PlannedStep, floor_m: float) -> Iterator[str]:
