@@ -7,6 +7,8 @@ every expected line number is derived from the text that was written, never type
 from __future__ import annotations
 
 import signal
+import subprocess
+import sys
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -175,3 +177,15 @@ def answer(text: str, file: str = "hostile.yaml") -> MissionError | None:
         assert len(message.splitlines()) == 1, message
         assert message.startswith(file), message
     return error
+
+
+def run_catenary(*args: str) -> subprocess.CompletedProcess[str]:
+    """The `catenary` command in a fresh interpreter, killed after 20 s (a hang fails)."""
+    return subprocess.run(
+        [sys.executable, "-m", "groundstation.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=20,
+        cwd=ROOT,
+        check=False,
+    )

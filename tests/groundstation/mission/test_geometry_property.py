@@ -8,6 +8,7 @@ draws those numbers over wide ranges (far past the bounds) and fails on anything
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -19,6 +20,7 @@ from tests.groundstation.mission.support import (
     assert_error,
     edit,
     line_of,
+    run_catenary,
 )
 
 
@@ -96,6 +98,17 @@ def test_box_wider_than_the_cable(check: Check) -> None:
     text = edit(DRAG_ROLL, "size_m: [0.155, 0.155, 0.155]", "size_m: [2, 2, 2]")
     result = check(text)
     assert_error(result, line_of(text, "size_m"), "box.size_m", "2 m wide", "1 m cable")
+
+
+def test_fly_refuses_a_box_wider_than_the_cable_before_anything_starts(tmp_path: Path) -> None:
+    text = edit(DRAG_ROLL, "size_m: [0.155, 0.155, 0.155]", "size_m: [2, 2, 2]")
+    mission = tmp_path / "wide.yaml"
+    mission.write_text(text, encoding="utf-8")
+    result = run_catenary("fly", str(mission), "--speed", "max")
+    assert (result.returncode, result.stdout) == (2, "")
+    where = f"{mission}:{line_of(text, 'size_m')}: box.size_m"
+    assert result.stderr.startswith(f"error: {where}: the box is 2 m wide"), result.stderr
+    assert len(result.stderr.splitlines()) == 1
 
 
 def test_box_over_the_vehicles(check: Check) -> None:

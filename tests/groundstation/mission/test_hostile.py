@@ -7,8 +7,6 @@ MissionError within two seconds, at the line and field that caused it.
 from __future__ import annotations
 
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -19,12 +17,12 @@ from tests.groundstation.mission.support import (
     DRAG_ROLL,
     HOVER,
     ROLL,
-    ROOT,
     Check,
     answer,
     assert_error,
     edit,
     line_of,
+    run_catenary,
     step_line,
     time_limit,
 )
@@ -234,22 +232,10 @@ def test_file_name_with_a_newline_gives_one_line(check: Check) -> None:
     assert result.err.startswith("error: " + result.file.replace("\n", "\\n") + ":")
 
 
-def catenary_check(path: Path) -> subprocess.CompletedProcess[str]:
-    """`catenary check PATH` in a fresh interpreter, killed after 20 s (a hang fails)."""
-    return subprocess.run(
-        [sys.executable, "-m", "groundstation.cli", "check", str(path)],
-        capture_output=True,
-        text=True,
-        timeout=20,
-        cwd=ROOT,
-        check=False,
-    )
-
-
 def test_cli_on_a_fifo(tmp_path: Path) -> None:
     fifo = tmp_path / "pipe.yaml"
     os.mkfifo(fifo)
-    result = catenary_check(fifo)
+    result = run_catenary("check", str(fifo))
     assert (result.returncode, result.stdout) == (2, "")
     assert result.stderr == f"error: {fifo}: is not a regular file (a pipe, device or socket)\n"
 
@@ -257,7 +243,7 @@ def test_cli_on_a_fifo(tmp_path: Path) -> None:
 def test_cli_on_an_alias_bomb(tmp_path: Path) -> None:
     bomb = tmp_path / "bomb.yaml"
     bomb.write_text(BOMB + HOVER, encoding="utf-8")
-    result = catenary_check(bomb)
+    result = run_catenary("check", str(bomb))
     assert (result.returncode, result.stdout) == (2, ""), result.stderr
     assert len(result.stderr.splitlines()) == 1, result.stderr
     assert result.stderr.startswith(f"error: {bomb}:1: a1[0]"), result.stderr
