@@ -46,6 +46,9 @@ Timing = Literal["linear", "min_jerk"]
 """Timing law along a path: constant speed, or the minimum-jerk quintic (rest to rest)."""
 
 _HEADING_EPS_M = 1e-9
+# Shortest duration (s) a trajectory takes: far below a mocap frame, long enough that rates
+# (1/T) and accelerations (1/T²) stay finite (5e-324 s made 1/T² a division by zero).
+MIN_DURATION_S = 1e-6
 """Horizontal extent (m) below which a direction has no heading; its heading is then 0."""
 
 _ZERO3: FloatArray = np.zeros(3)
@@ -59,6 +62,15 @@ def _finite(name: str, value: float) -> float:
     number = float(value)
     if not math.isfinite(number):
         raise ValueError(f"{name} must be finite, got {value!r}")
+    return number
+
+
+def _duration(name: str, value: float) -> float:
+    """Returns ``value`` as a float, raising ValueError unless it is finite and at least
+    ``MIN_DURATION_S``."""
+    number = _finite(name, value)
+    if number < MIN_DURATION_S:
+        raise ValueError(f"{name} must be at least {MIN_DURATION_S:g} s, got {value!r}")
     return number
 
 
@@ -221,7 +233,7 @@ class Hold:
     def __post_init__(self) -> None:
         object.__setattr__(self, "position", _frozen_array("position", self.position, (3,)))
         object.__setattr__(self, "yaw_rad", _finite("yaw_rad", self.yaw_rad))
-        object.__setattr__(self, "duration_s", _positive("duration_s", self.duration_s))
+        object.__setattr__(self, "duration_s", _duration("duration_s", self.duration_s))
 
     def sample(self, t_s: float) -> TrajectorySample:
         """The held pose with zero velocity and acceleration, at any time ``t_s`` (s)."""
@@ -251,7 +263,7 @@ class Line:
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", _frozen_array("start", self.start, (3,)))
         object.__setattr__(self, "end", _frozen_array("end", self.end, (3,)))
-        object.__setattr__(self, "duration_s", _positive("duration_s", self.duration_s))
+        object.__setattr__(self, "duration_s", _duration("duration_s", self.duration_s))
         time_scaling(0.0, self.timing)  # Rejects an unknown timing law.
         if self.yaw_rad is not None:
             object.__setattr__(self, "yaw_rad", _finite("yaw_rad", self.yaw_rad))
@@ -304,7 +316,7 @@ class Arc:
         if sweep == 0.0:
             raise ValueError("sweep_rad must be non-zero (use Hold to stay in place)")
         object.__setattr__(self, "sweep_rad", sweep)
-        object.__setattr__(self, "duration_s", _positive("duration_s", self.duration_s))
+        object.__setattr__(self, "duration_s", _duration("duration_s", self.duration_s))
         time_scaling(0.0, self.timing)  # Rejects an unknown timing law.
         if self.yaw_rad is not None:
             object.__setattr__(self, "yaw_rad", _finite("yaw_rad", self.yaw_rad))
@@ -361,8 +373,10 @@ class Waypoints:
         times = _frozen_array("times_s", self.times_s, (count,))
         if times[0] != 0.0:
             raise ValueError(f"times_s must start at 0, got {times[0]!r}")
-        if not np.all(np.diff(times) > 0.0):
-            raise ValueError(f"times_s must be strictly increasing, got {times}")
+        if not np.all(np.diff(times) >= MIN_DURATION_S):
+            raise ValueError(
+                f"times_s must be strictly increasing, by {MIN_DURATION_S:g} s or more, got {times}"
+            )
         if self.yaw_rad is None:
             chords = np.diff(points, axis=0)
             headings = [_heading(chord) for chord in chords]
@@ -461,7 +475,7 @@ class TipProfile:
     def __post_init__(self) -> None:
         for name in ("final_angle_rad", "initial_angle_rad"):
             object.__setattr__(self, name, _finite(name, getattr(self, name)))
-        object.__setattr__(self, "duration_s", _positive("duration_s", self.duration_s))
+        object.__setattr__(self, "duration_s", _duration("duration_s", self.duration_s))
 
     def sample(self, t_s: float) -> AngleSample:
         """Angle reference at time ``t_s`` (s) since the start of the ramp."""

@@ -360,6 +360,10 @@ _ORIGIN = (0.0, 0.0, 0.0)
         (lambda: Hold((0.0, 0.0), 0.0, 1.0), "position"),
         (lambda: Line(_ORIGIN, (1.0, 0.0, math.inf), 1.0), "end"),
         (lambda: Line(_ORIGIN, (1.0, 0.0, 0.0), -1.0), "duration_s"),
+        (lambda: Line(_ORIGIN, (1.0, 0.0, 0.0), 5e-324), "duration_s must be at least 1e-06 s"),
+        (lambda: Arc(_ORIGIN, 1.0, 0.0, 1.0, 5e-324), "duration_s must be at least"),
+        (lambda: TipProfile(math.pi / 2, 5e-324), "duration_s must be at least"),
+        (lambda: Waypoints([_ORIGIN, (1.0, 0.0, 0.0)], [0.0, 5e-324]), "by 1e-06 s or more"),
         (lambda: Line(_ORIGIN, (1.0, 0.0, 0.0), 1.0, timing="cubic"), "timing"),  # type: ignore[arg-type]
         (lambda: Line(_ORIGIN, (1.0, 0.0, 0.0), 1.0, yaw_rad=math.nan), "yaw_rad"),
         (lambda: Arc(_ORIGIN, 0.0, 0.0, 1.0, 1.0), "radius_m"),
