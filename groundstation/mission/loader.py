@@ -4,6 +4,10 @@ Every failure — unreadable file, YAML syntax, duplicate key, wrong type, missi
 impossible geometry — becomes a :class:`MissionError` carrying the file, the 1-based line and
 the dotted path of the offending field, printed as ``FILE:LINE: field.path: what is wrong``.
 Line numbers come from the YAML node tree, which is kept alongside the data.
+
+Any file is answered quickly: only regular files of at most ``MAX_FILE_BYTES`` are read, and
+the YAML is composed and read within ``MAX_VALUES`` values (every use of an alias counted)
+and ``MAX_DEPTH`` levels, so alias bombs, deep nesting, pipes and devices are located errors.
 """
 
 from __future__ import annotations

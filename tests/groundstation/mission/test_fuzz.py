@@ -67,6 +67,7 @@ SNIPPETS = [
     "".join("  " * i + f"k{i}:\n" for i in range(3000)),
     "".join(f"k{i}: 1\n" for i in range(25_000)),
     "loop: &loop {self: *loop}\n",
+    "n0: &n0 {}\n" + "".join(f"n{i}: &n{i} {{<<: *n{i - 1}}}\n" for i in range(1, 2000)),
     "<<: {version: 1, name: merged}\n",
     "%YAML 1.1\n---\n",
     "--- !!omap\n",
