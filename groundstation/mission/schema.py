@@ -348,7 +348,10 @@ class RollStep(_Model):
 
     action: Literal["roll"]
     faces: Annotated[int, Field(ge=1, le=MAX_FACES)] | None = None
-    angle_rad: Annotated[Angle, Field(gt=0.0, le=MAX_FACES * math.pi / 2)] | None = None
+    angle_rad: (
+        Annotated[float, BeforeValidator(_parse_angle), Field(gt=0.0, le=MAX_FACES * math.pi / 2)]
+        | None
+    ) = None
     heading_rad: Angle | None = None
     duration_per_face_s: Duration = 4.0
     contact: ContactSpec = Field(default_factory=default_roll_contact)

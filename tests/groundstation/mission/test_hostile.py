@@ -144,7 +144,8 @@ def test_roll_duration_per_face_beyond_an_hour() -> None:
 def test_roll_angle_beyond_twenty_faces() -> None:
     text = edit(ROLL, "faces: 1", "angle_rad: 1e9")
     message = error_of(text)
-    assert message.startswith(f"hostile.yaml:{line_of(text, 'angle_rad')}: plan[1].angle_rad: ")
+    where = f"hostile.yaml:{line_of(text, 'angle_rad')}: plan[1].angle_rad"
+    assert message == f"{where}: must be at most 10π", message
 
 
 def test_line_shorter_than_a_mocap_frame() -> None:
