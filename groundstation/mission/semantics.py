@@ -8,6 +8,7 @@ a box that slides where it should tip, a near-taut span, setpoints the safety la
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Iterator
 
@@ -32,16 +33,23 @@ from groundstation.mission.plan import (
     roll_face_starts,
     vehicle_profiles,
 )
+from groundstation.mission.plausibility import heavy_cable_field, plausibility_warnings
 from groundstation.mission.schema import (
+    MAX_FACES,
+    MAX_PLAN_S,
+    AutoStep,
     ContactSpec,
     DragStep,
     Mission,
     MoveStep,
     RollStep,
+    Step,
     TakeoffStep,
+    WaypointsSpec,
 )
 from groundstation.mission.source import Finding, LoadedMission, Path_
 from groundstation.trajectories import TipProfile
+from groundstation.vehicles import VehicleProfile
 
 _URI_SCHEMES = {
     "sim": ("sim://",),
@@ -49,12 +57,17 @@ _URI_SCHEMES = {
     "mavlink": ("udp:", "udpin:", "udpout:", "tcp:", "tcpin:", "serial:", "/dev/", "COM"),
 }
 _PATH_START_TOLERANCE_M = 0.05
-_SAMPLE_PERIOD_S = 0.05
+_SAMPLE_PERIOD_S = 0.05  # geofence samples along a box step...
+_MAX_SAMPLES = 1000  # ...stretched so that the plan's box steps have at most this many
 _MIN_THRUST_MARGIN = 1.3
 
 
 def check_geometry(loaded: LoadedMission) -> None:
     """Raise the first error that makes the mission impossible to fly.
+
+    The checks that bound the work of resolving the plan (durations of at least a mocap
+    frame, ``auto`` targets inside the geofence) come before it is resolved, and the plan's
+    length and face counts before its paths are sampled against the geofence.
 
     Raises:
         MissionError: located at the offending field.
@@ -62,8 +75,10 @@ def check_geometry(loaded: LoadedMission) -> None:
     mission = loaded.mission
     _check_fleet(loaded)
     _check_plan_order(loaded)
+    _check_box(loaded)
     for index, spec in enumerate(mission.plan):
         path: Path_ = ("plan", index)
+        _check_durations(loaded, spec, path)
         match spec:
             case MoveStep():
                 if spec.span_m >= mission.cable.length_m:
@@ -77,15 +92,125 @@ def check_geometry(loaded: LoadedMission) -> None:
             case TakeoffStep():
                 if spec.height_m >= mission.safety.geofence.max_m[2]:
                     raise loaded.error((*path, "height_m"), "take-off height is above the geofence")
+            case AutoStep():
+                centre = (*spec.target_m, mission.box.size_m[2] / 2.0)
+                if not mission.safety.geofence.contains(centre):
+                    raise loaded.error((*path, "target_m"), "the target is outside the geofence")
         for name in ("contact", "drag_contact", "roll_contact"):
             contact = getattr(spec, name, None)
             if isinstance(contact, ContactSpec):
                 _check_contact(loaded, contact, (*path, name))
-    for step in build_plan(mission):
-        for what, point in _step_points(mission, step):
+    plan = build_plan(mission)
+    _check_plan_length(loaded, plan)
+    box_time = sum(step.duration_s for step in plan if step.contact is not None)
+    period = max(_SAMPLE_PERIOD_S, box_time / _MAX_SAMPLES)
+    for step in plan:
+        for what, point in _step_points(mission, step, period):
             if not mission.safety.geofence.contains(tuple(point)):
                 where = ", ".join(f"{v:.2f}" for v in point)
                 raise loaded.error(("plan", step.index), f"{what} leaves the geofence at ({where})")
+
+
+def _check_durations(loaded: LoadedMission, spec: Step, path: Path_) -> None:
+    """Every duration of a step lasts at least one mocap frame: the station's tick."""
+    durations: list[tuple[Path_, float]] = []
+    if isinstance(spec, DragStep) and isinstance(spec.path, WaypointsSpec):
+        times = spec.path.times_s
+        durations = [
+            ((*path, "path", "times_s", k), later - earlier)
+            for k, (earlier, later) in enumerate(itertools.pairwise(times), start=1)
+        ]
+    elif isinstance(spec, DragStep):
+        durations = [((*path, "path", "duration_s"), spec.path.duration_s)]
+    elif isinstance(spec, RollStep):
+        durations = [((*path, "duration_per_face_s"), spec.duration_per_face_s)]
+    else:
+        durations = [((*path, "duration_s"), spec.duration_s)]
+    rate = loaded.mission.mocap.rate_hz
+    for where, duration in durations:
+        if duration * rate < 1.0:
+            after = " after the time before it" if where[-1] != "duration_s" else ""
+            raise loaded.error(
+                where,
+                f"{duration:.3g} s{after} is shorter than one mocap frame "
+                f"({1000.0 / rate:.3g} ms at {rate:g} Hz)",
+            )
+
+
+def _check_plan_length(loaded: LoadedMission, plan: tuple[PlannedStep, ...]) -> None:
+    """At most an hour of plan, ``MAX_FACES`` per roll, each face at least a mocap frame, and
+    a roll's contact on the box as it stands at every face."""
+    rate = loaded.mission.mocap.rate_hz
+    total = 0.0
+    for step in plan:
+        path: Path_ = ("plan", step.index)
+        if step.roll is not None and step.roll.faces > MAX_FACES:
+            message = f"rolls {step.roll.faces} faces to get there; a roll does at most {MAX_FACES}"
+            raise loaded.error(path, message)
+        if step.roll is not None and step.roll.duration_per_face_s * rate < 1.0:
+            message = (
+                f"{step.roll.duration_per_face_s:.3g} s a face is shorter than one mocap frame "
+                f"({1000.0 / rate:.3g} ms at {rate:g} Hz)"
+            )
+            raise loaded.error(path, message)
+        if step.roll is not None and step.contact is not None:
+            _check_roll_contact(loaded, step)
+        total += step.duration_s
+        if total > MAX_PLAN_S:
+            message = (
+                f"the plan lasts {total:.0f} s by the end of this step: "
+                f"more than {MAX_PLAN_S / 60:g} minutes, longer than any battery"
+            )
+            raise loaded.error(path, message)
+
+
+def _check_roll_contact(loaded: LoadedMission, step: PlannedStep) -> None:
+    """Each quarter turn stands the box on another face: the contact must fit every height."""
+    assert step.roll is not None and step.contact is not None
+    name = "roll_contact" if isinstance(step.spec, AutoStep) else "contact"
+    faces = roll_face_starts(
+        box_geometry(loaded.mission), step.box_start, step.roll.heading_rad, step.roll.faces
+    )
+    for turns, (box, _) in enumerate(faces):
+        if step.contact.height_m > box.height_m:
+            raise loaded.error(
+                ("plan", step.index, name, "height_m"),
+                f"contact height {step.contact.height_m:g} m is above the box's "
+                f"{box.height_m:g} m top after {turns} quarter turns",
+            )
+
+
+def _check_box(loaded: LoadedMission) -> None:
+    """The cable can reach around the box, and no vehicle stands inside it."""
+    mission = loaded.mission
+    box = box_geometry(mission)
+    works_box = any(isinstance(spec, DragStep | RollStep | AutoStep) for spec in mission.plan)
+    if works_box and box.width_m >= mission.cable.length_m:
+        raise loaded.error(
+            ("box", "size_m"),
+            f"the box is {box.width_m:g} m wide: the {mission.cable.length_m:g} m cable "
+            "cannot run across its rear face to both quads",
+        )
+    yaw = mission.box.initial_yaw_rad
+    x, y = mission.box.initial_position_m
+    for index, position in enumerate(initial_vehicle_positions(mission)):
+        dx, dy = position[0] - x, position[1] - y
+        along = dx * math.cos(yaw) + dy * math.sin(yaw)
+        across = -dx * math.sin(yaw) + dy * math.cos(yaw)
+        inside = (
+            abs(along) < box.length_m / 2.0
+            and abs(across) < box.width_m / 2.0
+            and position[2] < box.height_m
+        )
+        if inside:
+            vehicle = mission.fleet.vehicles[index]
+            where: Path_ = ("fleet", "vehicles", index)
+            given = vehicle.initial_position_m is not None
+            raise loaded.error(
+                (*where, "initial_position_m") if given else where,
+                f"{vehicle.name} would start inside the box"
+                + ("" if given else " (0.8 m behind its centre by default)"),
+            )
 
 
 def _check_fleet(loaded: LoadedMission) -> None:
@@ -107,15 +232,19 @@ def _check_fleet(loaded: LoadedMission) -> None:
         position = vehicle.initial_position_m
         if position is not None and not mission.safety.geofence.contains(position):
             raise loaded.error((*path, "initial_position_m"), "outside the geofence")
-    cable_share = mission.cable.linear_density_kg_m * GRAVITY_M_S2 * mission.cable.length_m / 2
     for profile in vehicle_profiles(mission):
-        needed = profile.weight_n + cable_share
+        needed = profile.weight_n + _cable_share_n(mission, mission.cable.linear_density_kg_m)
         if profile.max_thrust_n <= needed:
             message = (
-                f"a {profile.name} cannot lift itself and half this cable: needs "
+                f"a {profile.name} cannot lift itself and half this "
+                f"{mission.cable.length_m:g} m cable: needs "
                 f"{needed:.2f} N, has {profile.max_thrust_n:.2f} N"
             )
-            raise loaded.error(("cable", "linear_density_kg_m"), message)
+
+            def too_heavy(density: float, profile: VehicleProfile = profile) -> bool:
+                return profile.max_thrust_n <= profile.weight_n + _cable_share_n(mission, density)
+
+            raise loaded.error(heavy_cable_field(mission, too_heavy), message)
     cf1, cf2 = initial_vehicle_positions(mission)
     gap = float(np.linalg.norm(cf2 - cf1))
     if gap >= mission.cable.length_m:
@@ -166,7 +295,8 @@ def physics_warnings(loaded: LoadedMission) -> list[Finding]:
     length = mission.cable.length_m
     ratio = mission.safety.max_span_ratio
     floor = mission.safety.min_altitude_m
-    for step in build_plan(mission):
+    plan = build_plan(mission)
+    for step in plan:
         path: Path_ = ("plan", step.index)
         spec = step.spec
         if isinstance(spec, MoveStep):
@@ -191,19 +321,33 @@ def physics_warnings(loaded: LoadedMission) -> list[Finding]:
         if isinstance(spec, RollStep) and step.roll is not None and step.roll.final_tip_rad:
             message = "not a whole number of faces: the box is left balanced on its edge"
             found.append(loaded.warning((*path, "angle_rad"), message))
-    cable_share = mission.cable.linear_density_kg_m * GRAVITY_M_S2 * length / 2
-    for profile in vehicle_profiles(mission):
-        margin = profile.max_thrust_n / (profile.weight_n + cable_share)
+    for profile in {profile.name: profile for profile in vehicle_profiles(mission)}.values():
+        margin = _thrust_margin(mission, profile, mission.cable.linear_density_kg_m)
         if margin < _MIN_THRUST_MARGIN:
             message = (
                 f"a {profile.name} with half this cable has thrust/weight {margin:.2f}: "
                 "too little to control it"
             )
-            found.append(loaded.warning(("cable", "linear_density_kg_m"), message))
+
+            def too_heavy(density: float, profile: VehicleProfile = profile) -> bool:
+                return _thrust_margin(mission, profile, density) < _MIN_THRUST_MARGIN
+
+            found.append(loaded.warning(heavy_cable_field(mission, too_heavy), message))
+    found.extend(plausibility_warnings(loaded, plan))
     if mission.plan[-1].action != "land":
         message = "the plan does not end with land; the station lands after it"
         found.append(loaded.warning(("plan", len(mission.plan) - 1), message))
     return found
+
+
+def _cable_share_n(mission: Mission, density_kg_m: float) -> float:
+    """Weight of half the mission's cable at a linear density (N): what each quad carries."""
+    return density_kg_m * GRAVITY_M_S2 * mission.cable.length_m / 2.0
+
+
+def _thrust_margin(mission: Mission, profile: VehicleProfile, density_kg_m: float) -> float:
+    """Thrust over the weight a quad carries: itself and half the cable."""
+    return profile.max_thrust_n / (profile.weight_n + _cable_share_n(mission, density_kg_m))
 
 
 def pull_warnings(step: PlannedStep, floor_m: float) -> Iterator[str]:
@@ -229,15 +373,17 @@ def pull_warnings(step: PlannedStep, floor_m: float) -> Iterator[str]:
         )
 
 
-def _step_points(mission: Mission, step: PlannedStep) -> Iterator[tuple[str, np.ndarray]]:
-    """Sampled world positions of the box and both quads during a drag or roll.
+def _step_points(
+    mission: Mission, step: PlannedStep, period_s: float
+) -> Iterator[tuple[str, np.ndarray]]:
+    """World positions of the box and both quads during a drag or roll, every ``period_s``.
 
     During a roll only the box's sweep and the quads' approach places are checked: how the
     quads follow a tipping box is the controller's business, held above the floor by safety.
     """
     if step.contact is None:
         return
-    for reference, box in _box_references(mission, step):
+    for reference, box in _box_references(mission, step, period_s):
         yield "the box", reference.position
         if box is not None:
             for name, offset in zip(("cf1", "cf2"), quad_offsets(box, step.contact), strict=True):
@@ -245,12 +391,12 @@ def _step_points(mission: Mission, step: PlannedStep) -> Iterator[tuple[str, np.
 
 
 def _box_references(
-    mission: Mission, step: PlannedStep
+    mission: Mission, step: PlannedStep, period_s: float
 ) -> Iterator[tuple[BoxReference, BoxGeometry | None]]:
     """Box references along the step, each with the box geometry where quads are checked."""
     if step.box_path is not None:
         box = box_geometry(mission)
-        for t in np.arange(0.0, step.box_path.duration_s + _SAMPLE_PERIOD_S, _SAMPLE_PERIOD_S):
+        for t in np.arange(0.0, step.box_path.duration_s + period_s, period_s):
             sample = step.box_path.sample(float(t))
             yield reference_along(sample), box
     if step.roll is not None:
@@ -262,7 +408,7 @@ def _box_references(
         for box, pose in faces:
             centre = np.array([pose.x_m, pose.y_m, box.height_m / 2.0])
             pivot = box_pivot(box, centre, roll.heading_rad)
-            for t in np.arange(0.0, profile.duration_s, _SAMPLE_PERIOD_S):
+            for t in np.arange(0.0, profile.duration_s, period_s):
                 tip = profile.sample(float(t))
                 reference = tipping_reference(
                     box,

@@ -6,11 +6,19 @@ every expected line number is derived from the text that was written, never type
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-from groundstation.mission import LoadedMission, parse_mission
+from groundstation.mission import LoadedMission, MissionError, parse_mission
+from groundstation.mission.plan import build_plan
+from groundstation.mission.semantics import physics_warnings
+from groundstation.mission.summary import describe_mission
 
 ROOT = Path(__file__).resolve().parents[3]
 MISSIONS = ROOT / "missions"
@@ -115,3 +123,69 @@ HOVER = mission_text("hover")
 DRAG = mission_text("drag_semicircle")
 DRAG_ROLL = mission_text("drag_then_roll")
 ROLL = mission_text("roll")
+
+
+class TooSlowError(AssertionError):
+    """A mission took longer to answer than it may."""
+
+
+@contextmanager
+def time_limit(cpu_s: float = 2.0, wall_s: float = 10.0) -> Iterator[None]:
+    """Fail the block if it uses more than ``cpu_s`` of CPU time or ``wall_s`` of wall time.
+
+    CPU time is what a hostile file could waste and does not grow when other processes load
+    the machine; the looser wall-time bound catches blocking (a FIFO with no writer). Interval
+    timers interrupt either, so a regression fails the test instead of stalling the suite.
+    """
+
+    def expire(signum: int, frame: object) -> None:
+        clock = "CPU" if signum == signal.SIGPROF else "wall"
+        raise TooSlowError(f"no answer within {cpu_s if clock == 'CPU' else wall_s} s {clock}")
+
+    previous = {sig: signal.signal(sig, expire) for sig in (signal.SIGPROF, signal.SIGALRM)}
+    signal.setitimer(signal.ITIMER_PROF, cpu_s)
+    signal.setitimer(signal.ITIMER_REAL, wall_s)
+    start = time.process_time()
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_PROF, 0.0)
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    used = time.process_time() - start
+    assert used < cpu_s, f"answered after {used:.1f} s of CPU time"
+
+
+def answer(text: str, file: str = "hostile.yaml") -> MissionError | None:
+    """Check mission text as ``catenary check`` does, within :func:`time_limit`.
+
+    Returns the MissionError (None for a valid mission) after asserting it is one line naming
+    the file; any other exception, or a longer answer, fails the test.
+    """
+    error = None
+    with time_limit():
+        try:
+            loaded_mission = parse_mission(text, file)
+            build_plan(loaded_mission.mission)
+            physics_warnings(loaded_mission)
+            list(describe_mission(loaded_mission.mission))
+        except MissionError as exc:
+            error = exc
+    if error is not None:
+        message = str(error)
+        assert len(message.splitlines()) == 1, message
+        assert message.startswith(file), message
+    return error
+
+
+def run_catenary(*args: str) -> subprocess.CompletedProcess[str]:
+    """The `catenary` command in a fresh interpreter, killed after 20 s (a hang fails)."""
+    return subprocess.run(
+        [sys.executable, "-m", "groundstation.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=20,
+        cwd=ROOT,
+        check=False,
+    )
