@@ -6,7 +6,6 @@ import json
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -103,9 +102,15 @@ def test_ctrl_c_lands_then_exits_130_with_a_finished_log(tmp_path: Path) -> None
         text=True,
     )
     try:
-        time.sleep(6.0)  # real time: it is flying by now
+        assert process.stdout is not None
+        seen = []
+        for line in process.stdout:  # wait for the flight, not for the clock (a loaded CI)
+            seen.append(line)
+            if "taking_off" in line:
+                break
         process.send_signal(signal.SIGINT)
         out, err = process.communicate(timeout=60)
+        out = "".join(seen) + out
     finally:
         process.kill()
     assert process.returncode == 130, out + err
