@@ -95,15 +95,16 @@ def fly(args: argparse.Namespace) -> int:
             return 2
     server = None
     if not args.headless:
+        from groundstation.dashboard.access import new_token
         from groundstation.dashboard.server import (
             DashboardError,
             exposure_warning,
             start_server,
-            url_of,
         )
 
+        token = new_token()
         try:
-            server = start_server(args.dashboard_host, args.dashboard_port)
+            server = start_server(args.dashboard_host, args.dashboard_port, token)
         except DashboardError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
@@ -148,7 +149,10 @@ def fly(args: argparse.Namespace) -> int:
             print(f"flying {mission.name} with the {driver} fleet:")
             print("\n".join(lab.describe()))
         if server is not None:
-            url = url_of(args.dashboard_host, server.get_port())
+            from groundstation.dashboard.access import operator_url
+            from groundstation.dashboard.server import url_of
+
+            url = operator_url(url_of(args.dashboard_host, server.get_port()), token)
             then = "press Start there to take off" if interactive else "flying now"
             print(f"dashboard: {url} ({then}; Ctrl-C lands and exits)", flush=True)
         result, by_signal = asyncio.run(_run(station, dashboard, lab))

@@ -5,6 +5,10 @@ latest report and queue transitions — a few microseconds, so the tick never wa
 browser. A dashboard thread draws the latest report at :data:`RENDER_HZ` (scene, panels,
 plots, notifications). Button clicks arrive on viser's threads and are handed to the asyncio
 loop with ``call_soon_threadsafe``, where the station takes them at its next tick.
+
+Start and Switch ask first, in a dialog shown only to the browser that pressed them; Land,
+EMERGENCY STOP and its Escape key act at once. Which browsers may press anything at all is
+the guard's business (:mod:`~.viser_guard`), not this module's.
 """
 
 from __future__ import annotations
@@ -78,7 +82,7 @@ class LiveDashboard:
         self._escape = gui.add_command(
             "Emergency stop", hotkey="escape", description="Motors off now"
         )
-        self._start.on_click(lambda _: self._command(station.request_start, "start requested"))
+        self._start.on_click(self._ask_start)
         self._hold.on_click(lambda _: self._toggle_hold())
         self._land.on_click(
             lambda _: self._command(
@@ -86,7 +90,7 @@ class LiveDashboard:
                 "landing requested",
             )
         )
-        self._switch.on_click(lambda _: self._command(station.request_switch, "switch requested"))
+        self._switch.on_click(self._ask_switch)
         self._estop.on_click(lambda _: self._emergency_stop())
         self._escape.on_trigger(lambda _: self._emergency_stop())
         station.tick_subscribers.append(self._on_tick)
@@ -124,6 +128,66 @@ class LiveDashboard:
             return
         self._loop.call_soon_threadsafe(request)
         self._notify("Operator", words, "blue")
+
+    def _ask_start(self, event: viser.GuiEvent) -> None:
+        self._confirm(
+            event,
+            "Start the flight?",
+            f"Both quadrotors arm and take off to fly **{self._mission.name}**.",
+            "Take off",
+            lambda: self._command(self._station.request_start, "start requested"),
+        )
+
+    def _ask_switch(self, event: viser.GuiEvent) -> None:
+        report = self._latest
+        if report is None or report.action not in BOX_ACTIONS:
+            return
+        step, action = report.step, report.action
+        other = BOX_ACTIONS[1 - BOX_ACTIONS.index(action)]
+
+        def switch() -> None:
+            now = self._latest
+            if now is None or (now.step, now.action) != (step, action):
+                self._notify("Not switched", f"step {step + 1} is no longer a {action}", "gray")
+                return
+            self._command(self._station.request_switch, "switch requested")
+
+        self._confirm(
+            event,
+            f"Switch step {step + 1} to {other}?",
+            f"The step goes on as a {other}: from where the box is to where the step was to "
+            "leave it.",
+            f"Switch to {other}",
+            switch,
+        )
+
+    def _confirm(
+        self,
+        event: viser.GuiEvent,
+        question: str,
+        detail: str,
+        yes: str,
+        act: Callable[[], None],
+    ) -> None:
+        """Ask the browser that pressed a button; ``act`` once it answers yes."""
+        client = event.client
+        if client is None:  # viser names the client of every click
+            return
+        answered = threading.Lock()
+        with client.gui.add_modal(question) as modal:
+            client.gui.add_markdown(detail)
+            confirm = client.gui.add_button(yes, color="green")
+            cancel = client.gui.add_button("Cancel")
+
+        def answer(go: bool) -> None:
+            if not answered.acquire(blocking=False):
+                return  # a second click on the closing dialog
+            modal.close()
+            if go:
+                act()
+
+        confirm.on_click(lambda _: answer(True))
+        cancel.on_click(lambda _: answer(False))
 
     def _toggle_hold(self) -> None:
         hold = not self._station.held

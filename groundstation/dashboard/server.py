@@ -3,8 +3,10 @@
 viser binds every interface by default, moves silently to the next port when one is busy,
 and offers a share button that tunnels the page to a public relay. None of that is right for
 a page that commands vehicles: we bind where asked (loopback by default), refuse a busy port
-with an error naming it, and hide the share button. viser's own banner is not printed; the
-CLI prints the address.
+with an error naming it, and hide the share button. Every server is guarded
+(:mod:`~.viser_guard`): only its own page may connect, only well-formed messages for its live
+controls reach viser, and with an operator token only the page opened with it commands.
+viser's own banner is not printed; the CLI prints the address.
 """
 
 from __future__ import annotations
@@ -15,6 +17,8 @@ import ipaddress
 import socket
 
 import viser
+
+from groundstation.dashboard.viser_guard import ClientGuard, UntestedViserError, check_viser
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8080
@@ -34,7 +38,13 @@ def is_loopback(host: str) -> bool:
         return False
 
 
-def exposure_warning(host: str, power: str = "command the vehicles") -> str | None:
+COMMAND_POWER = (
+    "watch the flight, and with the printed address and its token (sent in clear over http) "
+    "command the vehicles"
+)
+
+
+def exposure_warning(host: str, power: str = COMMAND_POWER) -> str | None:
     """The warning to print when the dashboard is reachable from a network, else None."""
     if is_loopback(host):
         return None
@@ -68,20 +78,35 @@ def _check_free(host: str, port: int) -> None:
             raise DashboardError(f"cannot listen on {host}:{port}: {exc.strerror}") from None
 
 
-def start_server(host: str = DEFAULT_HOST, port: int = DEFAULT_PORT) -> viser.ViserServer:
-    """A viser server bound exactly to ``host:port``, share button hidden.
+def start_server(
+    host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, token: str | None = None
+) -> viser.ViserServer:
+    """A guarded viser server bound exactly to ``host:port``, share button hidden.
+
+    Args:
+        host: the address to listen on.
+        port: the port.
+        token: the operator token (see :mod:`~.access`): only a page opened with it commands.
+            None: every page of this dashboard's own origin may (a replay, which commands
+            nothing).
 
     Raises:
-        DashboardError: the port is busy or the address cannot be bound.
+        DashboardError: the port is busy, the address cannot be bound, or viser is not a
+            version the guard was tested with.
     """
     if not 0 < port < 65536:
         raise DashboardError(f"dashboard port {port} is not a TCP port (1–65535)")
+    try:
+        check_viser()
+    except UntestedViserError as exc:
+        raise DashboardError(str(exc)) from None
     _check_free(host, port)
     with contextlib.redirect_stdout(io.StringIO()):
         server = viser.ViserServer(host=host, port=port, verbose=False)
     if server.get_port() != port:  # taken between the check and the bind: viser moved on
         stop_server(server)
         raise DashboardError(f"dashboard port {port} on {host} is busy; choose another")
+    ClientGuard(server, host, port, token)  # lives as long as the server's callbacks
     server.gui.configure_theme(
         show_share_button=False, show_logo=False, control_width="large", dark_mode=False
     )

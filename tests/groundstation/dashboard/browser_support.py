@@ -21,6 +21,7 @@ import numpy as np
 from PIL import Image
 
 from drivers.sim import SimBackend
+from groundstation.dashboard.access import new_token, operator_url
 from groundstation.dashboard.live import LiveDashboard
 from groundstation.dashboard.server import start_server, stop_server
 from groundstation.mission import load_mission
@@ -76,7 +77,11 @@ def changed_pixels(before: bytes, after: bytes, threshold: int = 40) -> int:
 
 
 class LiveFlight:
-    """A mission flown in real time in a thread, with its live dashboard on a free port."""
+    """A mission flown in real time in a thread, with its live dashboard on a free port.
+
+    The dashboard has an operator token, as ``catenary fly``'s: :attr:`url` is the
+    operator's address, :attr:`page` the page's own (view only).
+    """
 
     def __init__(self, mission: str, *, wait_for_start: bool, speed: float = 1.0) -> None:
         self.mission = load_mission(MISSIONS / f"{mission}.yaml").mission
@@ -85,19 +90,31 @@ class LiveFlight:
             self.mission, self.backend.fleet, self.backend.mocap, wait_for_start=wait_for_start
         )
         self.port = free_port()
-        self.server = start_server("127.0.0.1", self.port)
+        self.token = new_token()
+        self.server = start_server("127.0.0.1", self.port, self.token)
         self.dashboard = LiveDashboard(self.server, self.station, self.mission)
         self.states: list[str] = []
+        self._ticks = 0
         self.station.tick_subscribers.append(self._tick)
         self.result: FlightResult | None = None
         self._thread = threading.Thread(target=self._fly, daemon=True)
         self._thread.start()
 
     @property
-    def url(self) -> str:
+    def page(self) -> str:
         return f"http://127.0.0.1:{self.port}/"
 
+    @property
+    def url(self) -> str:
+        return operator_url(self.page, self.token)
+
+    @property
+    def ticks(self) -> int:
+        """How many ticks the station has run (its clock: one per mocap frame)."""
+        return self._ticks
+
     def _tick(self, report) -> None:  # type: ignore[no-untyped-def]
+        self._ticks += 1
         if not self.states or self.states[-1] != report.state:
             self.states.append(report.state)
 

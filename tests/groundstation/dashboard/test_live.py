@@ -365,15 +365,15 @@ REQUESTS = (
 def test_each_button_hands_its_request_to_the_station_loop(
     live: Live, monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    """Hold, Land and the emergency stop act at once (Start and Switch ask first: they are
+    answered in a browser's dialog, see test_guard)."""
     calls = _recording(monkeypatch, live.station, REQUESTS)
     d = live.dashboard
     loop = asyncio.new_event_loop()
     try:
         d.start(loop)
-        _click(d._start)
         _click(d._hold)
         _click(d._land)
-        _click(d._switch)
         _click(d._estop)
         for callback in d._escape._impl.trigger_cb:  # the Escape key
             callback(None)  # type: ignore[arg-type]
@@ -383,15 +383,13 @@ def test_each_button_hands_its_request_to_the_station_loop(
         d.close()
         loop.close()
     assert [name for name, _ in calls] == [
-        "request_start",
         "request_hold",
         "request_stop",
-        "request_switch",
         "request_emergency_stop",
         "request_emergency_stop",
     ]
-    assert calls[1][1] == (True,), "not held: Hold asks to hold"
-    assert "dashboard" in str(calls[2][1][0])
+    assert calls[0][1] == (True,), "not held: Hold asks to hold"
+    assert "dashboard" in str(calls[1][1][0])
 
 
 def test_hold_toggles_from_what_the_station_does(
