@@ -46,15 +46,19 @@ def main() -> None:
     port = free_port()
     catenary = [sys.executable, "-m", "groundstation.cli"]
     command = [*catenary, "fly", str(MISSION), "--autostart", "--log", str(log), "--quiet"]
-    fly = subprocess.Popen([*command, "--dashboard-port", str(port)], cwd=ROOT)
+    fly = subprocess.Popen(
+        [*command, "--dashboard-port", str(port)], cwd=ROOT, stdout=subprocess.PIPE, text=True
+    )
+    assert fly.stdout is not None
+    # The operator's address (with its token): the page without it shows "view only".
+    url = next(line for line in fly.stdout if line.startswith("dashboard: ")).split()[1]
     with sync_api.sync_playwright() as playwright:
         browser = playwright.chromium.launch(
             executable_path=chromium_path(), headless=True, args=CHROMIUM_FLAGS
         )
         page = browser.new_page(viewport=VIEWPORT)
         started = time.monotonic()
-        time.sleep(2.0)
-        page.goto(f"http://127.0.0.1:{port}/")
+        page.goto(url)
         page.get_by_text("live").first.wait_for(timeout=30_000)
         time.sleep(max(SHOOT_AT_S - (time.monotonic() - started), 0.0))
         _shoot(page, out / "dashboard-live.png")

@@ -25,7 +25,6 @@ noticing).
 from __future__ import annotations
 
 import sys
-import threading
 from collections.abc import Awaitable, Callable
 from typing import Any
 
@@ -41,7 +40,7 @@ VIEW_ONLY_NOTICE = (
     "**View only** — this page has no operator token: you see the flight, the controls do "
     "nothing. The operator's address (with `?token=`) is printed by `catenary fly`."
 )
-_INTERNALS = ("_client_connect_cb", "_live_connections", "on_client_disconnect")
+_INTERNALS = ("_client_connect_cb", "_live_connections", "disconnect_all_clients")
 
 
 class UntestedViserError(Exception):
@@ -61,7 +60,7 @@ class ClientGuard:
     """Admits browsers and their messages to one viser server.
 
     Args:
-        server: a just-started viser server (no client connected yet).
+        server: a just-started viser server.
         host: the address it listens on.
         port: its port.
         token: the operator token; None lets every admitted connection command.
@@ -79,10 +78,12 @@ class ClientGuard:
         self._token = token
         self._operators: dict[int, bool] = {}
         self._warned: set[object] = set()
-        self._lock = threading.Lock()
         infra._client_connect_cb.insert(0, self._on_connect)
         infra.on_client_disconnect(self._on_disconnect)
         server.on_client_connect(self._on_client)
+        # A connection made since the server started was not checked: close it (viser's page
+        # reconnects at once, through the guard).
+        infra.disconnect_all_clients()
 
     def _operator(self, client_id: int) -> bool:
         """Whether that connected client carries the operator token."""
@@ -92,15 +93,15 @@ class ClientGuard:
 
     async def _on_connect(self, connection: Any) -> None:
         client_id = connection.client_id
-        socket = self._infra._live_connections[client_id]
-        request = socket.request
+        websocket = self._infra._live_connections[client_id]
+        request = websocket.request
         origin = request.headers.get("Origin")
         allowed = origin_allowed(origin, request.headers.get("Host"), self._host, self._port)
         self._operators[client_id] = allowed and is_operator(request.path, self._token)
-        socket.recv = self._filter(client_id, socket.recv, allowed)
+        websocket.recv = self._filter(client_id, websocket.recv, allowed)
         if not allowed:
             self._refuse(client_id, f"a websocket from the page at {origin}", origin)
-            await socket.close(CloseCode.POLICY_VIOLATION, "not this dashboard's page")
+            await websocket.close(CloseCode.POLICY_VIOLATION, "not this dashboard's page")
 
     def _on_disconnect(self, connection: Any) -> None:
         self._operators.pop(connection.client_id, None)
@@ -151,10 +152,9 @@ class ClientGuard:
                     "View only", "this page has no operator token", color="gray"
                 )
             return
-        with self._lock:
-            if warn_key in self._warned:
-                return
-            self._warned.add(warn_key)
+        if warn_key in self._warned:  # only viser's event loop gets here: no race
+            return
+        self._warned.add(warn_key)
         print(f"warning: dashboard: refused {why} (browser {client_id})", file=sys.stderr)
 
     # --- viser's thread pool ---------------------------------------------------------------

@@ -108,12 +108,17 @@ def test_page_loads_offline_and_the_scene_holds_quads_box_and_cable(page: Any) -
         flight.close()
 
 
-def test_start_button_takes_off(page: Any) -> None:
+def test_start_button_asks_in_the_page_then_takes_off(page: Any) -> None:
     flight = LiveFlight("hover", wait_for_start=True)
     try:
         _open(page, flight.url, "waiting")
         assert max(flight.heights()) < ON_FLOOR_M
         page.get_by_role("button", name="Start").click()
+        page.get_by_text("Start the flight?").wait_for(timeout=10_000)
+        ticks = flight.ticks
+        wait_until(lambda: flight.ticks > ticks + 60, 10.0, "half a second of ticks")
+        assert flight.states == ["waiting"], "Start took off without confirmation"
+        page.get_by_role("button", name="Take off").click()
         wait_until(lambda: min(flight.heights()) > 0.3, 15.0, "both quads to climb")
         assert flight.states[0] == "waiting"
         assert "taking_off" in flight.states
@@ -121,10 +126,29 @@ def test_start_button_takes_off(page: Any) -> None:
         flight.close()
 
 
-def test_land_button_lands_the_vehicles(page: Any) -> None:
-    flight = LiveFlight("hover", wait_for_start=False)
+def test_the_page_without_the_token_is_view_only(page: Any) -> None:
+    flight = LiveFlight("hover", wait_for_start=True)
     try:
-        _open(page, flight.url, "hover")
+        _open(page, flight.page, "View only")
+        page.get_by_role("button", name="Start").click()
+        page.get_by_text("this page has no operator token").first.wait_for(timeout=10_000)
+        assert page.get_by_text("Start the flight?").count() == 0
+        page.mouse.click(400, 450)
+        page.keyboard.press("Escape")
+        ticks = flight.ticks
+        wait_until(lambda: flight.ticks > ticks + 60, 10.0, "half a second of ticks")
+        assert flight.states == ["waiting"] and flight.result is None
+    finally:
+        flight.close()
+
+
+def test_land_button_lands_the_vehicles(page: Any) -> None:
+    flight = LiveFlight("hover", wait_for_start=True)
+    try:
+        # Started once the page is up: on a loaded machine the page can take longer to open
+        # than the whole hover flight.
+        _open(page, flight.url, "waiting")
+        flight.station.request_start()
         wait_until(lambda: min(flight.heights()) > 0.3, 20.0, "the take-off")
         page.get_by_role("button", name="Land").click()
         result = flight.join(30.0)
@@ -137,9 +161,12 @@ def test_land_button_lands_the_vehicles(page: Any) -> None:
 
 
 def test_escape_key_is_the_emergency_stop(page: Any) -> None:
-    flight = LiveFlight("hover", wait_for_start=False)
+    flight = LiveFlight("hover", wait_for_start=True)
     try:
-        _open(page, flight.url, "hover")
+        # Started once the page is up: on a loaded machine the page can take longer to open
+        # than the whole hover flight.
+        _open(page, flight.url, "waiting")
+        flight.station.request_start()
         wait_until(lambda: min(flight.heights()) > 0.3, 20.0, "the take-off")
         page.mouse.click(400, 450)  # focus the page, not a widget
         page.keyboard.press("Escape")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import signal
 import socket
 import subprocess
@@ -49,9 +50,21 @@ def test_fly_serves_the_dashboard_on_loopback_and_prints_its_url() -> None:
         timeout=120,
     )
     assert result.returncode == 0, result.stderr
-    assert f"dashboard: http://127.0.0.1:{port} " in result.stdout
+    assert _token_in(result.stdout, port)
     assert "warning" not in result.stderr
     assert not _serves(port), "the dashboard outlived the flight"
+
+
+def _token_in(out: str, port: int) -> str:
+    """The operator token of the dashboard address ``catenary fly`` printed."""
+    page = f"http://127.0.0.1:{port}"
+    found = re.search(
+        rf"dashboard: {re.escape(page)}/\?websocket=ws://127\.0\.0\.1:{port}/\?token=([\w-]+) ",
+        out,
+    )
+    assert found, out
+    assert len(found[1]) >= 32
+    return found[1]
 
 
 def test_a_busy_port_is_an_error_naming_it() -> None:
@@ -126,6 +139,7 @@ def test_interactive_fly_waits_for_start_and_ctrl_c_exits_without_flying(tmp_pat
         process.kill()
     assert process.returncode == 130, err
     assert "press Start" in out
+    _token_in(out, port)
     assert "taking_off" not in out  # it never took off
     assert log.exists()
 
