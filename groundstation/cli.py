@@ -17,15 +17,50 @@ import argparse
 import re
 import sys
 from collections.abc import Sequence
+from functools import partial
+from pathlib import Path
 from typing import NoReturn
 
 from groundstation import __version__, flags, interrupts
 from groundstation.flags import FlagError
+from groundstation.output import EXIT_BROKEN_PIPE, discard_stdout
 
 EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+"""The first bytes of an MCAP file (a flight log), finished or cut by a crash."""
+
+
+def _list_commands(parser: argparse.ArgumentParser, _args: argparse.Namespace) -> int:
+    """A command without its sub-command: the sub-commands on stderr, and exit 2 (bad input,
+    as argparse's own usage errors; ``--help`` prints the same on stdout with exit 0)."""
+    print(parser.format_help(), end="", file=sys.stderr)
+    return EXIT_BAD_INPUT
+
+
+def _is_flight_log(path: Path) -> bool:
+    """A file named ``*.mcap`` or starting with MCAP's magic bytes (unreadable: no)."""
+    try:
+        with path.open("rb") as file:
+            head = file.read(len(MCAP_MAGIC))
+    except OSError:
+        return False
+    return path.suffix == ".mcap" or head == MCAP_MAGIC
+
+
+def _check_mission_file(args: argparse.Namespace) -> None:
+    """A flight log where a mission is expected gets told how to replay it, before any import.
+
+    Raises:
+        FlagError: ``args.mission`` is a flight log.
+    """
+    if _is_flight_log(Path(args.mission)):
+        raise FlagError(
+            args.mission,
+            f"this is a flight log, not a mission: replay it with 'catenary replay {args.mission}'",
+        )
 
 
 def _check(args: argparse.Namespace) -> int:
@@ -97,6 +132,7 @@ def _check_sim_serve(args: argparse.Namespace) -> None:
     """One port per vehicle from --crtp-port on, all of them clear of the NatNet port."""
     from groundstation.types import VEHICLES
 
+    _check_mission_file(args)
     crtp = flags.check_port_block("--crtp-port", args.crtp_port, len(VEHICLES))
     flags.check_distinct("--natnet-command-port", args.natnet_command_port, "--crtp-port", crtp)
 
@@ -111,15 +147,17 @@ def _sim_serve(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     """Figures (PNG) and metrics (JSON) of a flight."""
     from groundstation.logs.reader import LogReadError
-    from groundstation.logs.report import ReportError, write_report
+    from groundstation.logs.report import ReportError, default_report_dir, write_report
 
+    out = args.output or default_report_dir(args.file)
     try:
-        written = write_report(args.file, args.output)
+        written = write_report(args.file, out)
     except (LogReadError, ReportError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    print(f"report of {args.file} in {out}:")
     for path in written:
-        print(path)
+        print(f"  {path}")
     return EXIT_OK
 
 
@@ -140,10 +178,11 @@ def build_parser() -> argparse.ArgumentParser:
         description="Fly a catenary robot (two quadrotors and a cable) to drag and roll boxes.",
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
-    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    parser.set_defaults(handler=partial(_list_commands, parser))
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND")
     check = commands.add_parser("check", help="validate a mission and print what it will do")
     check.add_argument("mission", metavar="MISSION.yaml")
-    check.set_defaults(handler=_check)
+    check.set_defaults(handler=_check, check_flags=_check_mission_file)
 
     fly = commands.add_parser("fly", help="fly a mission (the simulated lab by default)")
     fly.add_argument("mission", metavar="MISSION.yaml")
@@ -181,10 +220,11 @@ def build_parser() -> argparse.ArgumentParser:
         "and exit when the flight ends",
     )
     fly.add_argument("--quiet", action="store_true", help="print only the final table")
-    fly.set_defaults(handler=_fly, interrupted="before take-off")
+    fly.set_defaults(handler=_fly, check_flags=_check_mission_file, interrupted="before take-off")
 
     log = commands.add_parser("log", help="flight logs: info, recover")
-    log_commands = log.add_subparsers(dest="log_command", required=True, metavar="LOG_COMMAND")
+    log.set_defaults(handler=partial(_list_commands, log))
+    log_commands = log.add_subparsers(dest="log_command", metavar="LOG_COMMAND")
     info = log_commands.add_parser("info", help="duration, channels, phases, metrics of a log")
     info.add_argument("file", metavar="FILE.mcap")
     info.set_defaults(handler=_log_info)
@@ -200,7 +240,8 @@ def build_parser() -> argparse.ArgumentParser:
     replay.set_defaults(handler=_replay)
 
     sim = commands.add_parser("sim", help="the simulated lab: serve")
-    sim_commands = sim.add_subparsers(dest="sim_command", required=True, metavar="SIM_COMMAND")
+    sim.set_defaults(handler=partial(_list_commands, sim))
+    sim_commands = sim.add_subparsers(dest="sim_command", metavar="SIM_COMMAND")
     serve = sim_commands.add_parser(
         "serve",
         help="the simulated lab in real time: Crazyflies on CRTP over UDP, mocap on NatNet",
@@ -235,7 +276,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     report = commands.add_parser("report", help="figures (PNG) and metrics (JSON) of a flight")
     report.add_argument("file", metavar="FILE.mcap")
-    report.add_argument("-o", "--output", required=True, metavar="DIR")
+    report.add_argument(
+        "-o",
+        "--output",
+        metavar="DIR",
+        help="folder to write into (default: FILE-report beside FILE.mcap)",
+    )
     report.set_defaults(handler=_report)
     return parser
 
@@ -250,7 +296,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.check_flags(args)
         code = args.handler(args)
         interrupts.raise_lost()  # a signal whose exception a finalizer or a library swallowed
+        sys.stdout.flush()  # here, not at exit: a reader gone (`| head`) is caught below
         return code
+    except BrokenPipeError:  # stdout's reader went away; Python's documented handling
+        discard_stdout()
+        return EXIT_BROKEN_PIPE
     except FlagError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -1,9 +1,16 @@
 """`catenary fly`: build the fleet and mocap a mission asks for, fly it, report.
 
-Progress (every state transition, and a status line every few seconds) goes to stdout while
-flying; at the end the summary table, and ``--metrics FILE.json`` if asked. Exit codes: 0 the
-mission succeeded, 1 it failed or safety aborted it, 2 bad input, 130 interrupted by the user
-(after the vehicles landed).
+Progress (every state transition, a status line once while waiting for the dashboard's Start
+and every few seconds of flight) goes to stdout; at the end the summary table, or one line
+when nothing flew, and ``--metrics FILE.json`` if asked. ``--quiet`` prints no progress: only
+the dashboard's address, the end (table and outcome) and where the log went. Stdout's reader
+going away (``| head``) does not cut the flight short (:func:`groundstation.output.say`).
+Exit codes: 0 the mission succeeded, 1 it failed or safety aborted it, 2 bad input, 130
+interrupted by the user (after the vehicles landed).
+
+The flight log is opened before the lab is connected (a crash at any point keeps what was
+recorded); if the lab's mocap or vehicles cannot be reached before the first tick, the log holds
+nothing and is deleted (:class:`FlightRecorder`).
 
 Signals (see :mod:`groundstation.interrupts`): before the flight SIGINT and SIGTERM raise
 ``Interrupted`` — the dashboard is stopped, a log already opened is closed readable, and the
@@ -28,7 +35,8 @@ from groundstation.metrics import format_summary
 from groundstation.mission import MissionError, load_mission
 from groundstation.mission.plan import PlannedStep
 from groundstation.mission.schema import Mission
-from groundstation.state_machine import Transition
+from groundstation.output import say
+from groundstation.state_machine import State, Transition
 from groundstation.station import FlightResult, Outcome, Station, TickReport
 
 if TYPE_CHECKING:
@@ -49,35 +57,66 @@ STATUS_PERIOD_S = 5.0
 
 
 class ProgressPrinter:
-    """Prints transitions as they happen and a status line every few seconds of flight."""
+    """Prints transitions as they happen, and a status line: once while waiting for Start
+    (the scene does not change on the ground), then every few seconds (sim or mocap time)."""
 
     def __init__(self, steps: int, quiet: bool) -> None:
         self._steps = steps
         self._quiet = quiet
         self._next_status_s: float | None = None
+        self._waiting_shown = False
 
     def transition(self, t: Transition) -> None:
         if not self._quiet:
-            print(
+            say(
                 f"[{t.time_s:7.2f} s] step {t.step + 1}/{self._steps} {t.action:<8} "
-                f"{t.state.value:<16} {t.reason}",
-                flush=True,
+                f"{t.state.value:<16} {t.reason}"
             )
 
     def tick(self, report: TickReport) -> None:
+        if self._quiet:
+            return
         now = report.frame.time_s
-        if self._next_status_s is None:
+        if report.state == State.WAITING.value:
+            if not self._waiting_shown:
+                self._waiting_shown = True
+                self._status(report)
+            return
+        if self._next_status_s is None:  # the periodic line counts from the start
             self._next_status_s = now + STATUS_PERIOD_S
-        if self._quiet or now < self._next_status_s:
+        if now < self._next_status_s:
             return
         self._next_status_s += STATUS_PERIOD_S
+        self._status(report)
+
+    def _status(self, report: TickReport) -> None:
         box = report.frame.poses.get("box")
         where = "" if box is None else " box ({:.2f}, {:.2f})".format(*box.position[:2])
-        print(
-            f"[{now:7.2f} s] step {report.step + 1}/{self._steps} {report.action:<8} "
-            f"{report.state:<16} tick {report.compute_ms:.2f} ms{where}",
-            flush=True,
+        say(
+            f"[{report.frame.time_s:7.2f} s] step {report.step + 1}/{self._steps} "
+            f"{report.action:<8} {report.state:<16} tick {report.compute_ms:.2f} ms{where}"
         )
+
+
+class FlightRecorder:
+    """The flight log of ``fly`` subscribed to a station, counting the ticks it was given, so
+    that a flight whose lab never answered (no tick) leaves no empty log behind."""
+
+    def __init__(self, sink: LogSink, station: Station) -> None:
+        self.sink = sink
+        self.ticks = 0
+        station.transition_subscribers.append(sink.on_transition)
+        station.tick_subscribers.append(self._on_tick)
+
+    def _on_tick(self, report: TickReport) -> None:
+        self.ticks += 1
+        self.sink.on_tick(report)
+
+    def close_unless_empty(self) -> None:
+        """Close the log readable; delete it if no tick reached it (nothing was recorded)."""
+        stats = self.sink.close(None)
+        if self.ticks == 0:
+            stats.path.unlink(missing_ok=True)
 
 
 def fly(args: argparse.Namespace) -> int:
@@ -118,7 +157,7 @@ def fly(args: argparse.Namespace) -> int:
             print(warning, file=sys.stderr)
 
     backend: SimBackend | None = None
-    sink = None
+    recorder: FlightRecorder | None = None
     dashboard = None
     interactive = server is not None and not args.autostart
     try:
@@ -146,39 +185,35 @@ def fly(args: argparse.Namespace) -> int:
                     f"error: {path}: cannot write the flight log ({exc.strerror})", file=sys.stderr
                 )
                 return 2
-            station.transition_subscribers.append(sink.on_transition)
-            station.tick_subscribers.append(sink.on_tick)
-        if lab is None:
-            speed = "max" if args.speed is None else f"{args.speed:g}×"
-            print(f"flying {mission.name} in the simulated lab (speed {speed}, seed {args.seed})")
-        else:
-            print(f"flying {mission.name} with the {driver} fleet:")
-            print("\n".join(lab.describe()))
+            recorder = FlightRecorder(sink, station)
+        if not args.quiet:
+            say(*_banner(mission.name, lab, driver, args))
         if server is not None:
             url = url_of(args.dashboard_host, server.get_port())
             then = "press Start there to take off" if interactive else "flying now"
-            print(f"dashboard: {url} ({then}; Ctrl-C lands and exits)", flush=True)
+            say(f"dashboard: {url} ({then}; Ctrl-C lands and exits)")
         result, by_signal = asyncio.run(_run(station, dashboard, lab))
     except LabError as exc:
         _close_dashboard(server, dashboard)
-        if sink is not None:
-            sink.close(None)
+        if recorder is not None:
+            recorder.close_unless_empty()
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except BaseException:  # an interrupt before take-off, or a bug
         with interrupts.deferred():
             _close_dashboard(server, dashboard)
-            if sink is not None:
-                sink.close(None)
+            if recorder is not None:
+                recorder.sink.close(None)
         raise
     finally:
         if backend is not None:
             backend.close()
     with interrupts.deferred() as signals:
-        if sink is not None:
+        if recorder is not None:
+            sink = recorder.sink
             stats = sink.close(result.metrics)
             lost = stats.dropped + stats.rejected + sink.dropped
-            print(f"log: {stats.path} ({stats.messages} messages, {lost} dropped)")
+            say(f"log: {stats.path} ({stats.messages} messages, {lost} dropped)")
         code = _report(result, args.metrics)
         if dashboard is not None:
             dashboard.finish(result)
@@ -187,11 +222,19 @@ def fly(args: argparse.Namespace) -> int:
         print(f"interrupted by {name} after the flight (the log is closed)", file=sys.stderr)
         code = EXIT_CODES[Outcome.INTERRUPTED]
     elif dashboard is not None and interactive and not by_signal:
-        print("the dashboard stays up to look at the flight: Ctrl-C to exit", flush=True)
+        say("the dashboard stays up to look at the flight: Ctrl-C to exit")
         _wait_for_interrupt()
     with interrupts.deferred():
         _close_dashboard(server, dashboard)
     return code
+
+
+def _banner(name: str, lab: RealLab | None, driver: str, args: argparse.Namespace) -> list[str]:
+    """What is about to fly, where."""
+    if lab is None:
+        speed = "max" if args.speed is None else f"{args.speed:g}×"
+        return [f"flying {name} in the simulated lab (speed {speed}, seed {args.seed})"]
+    return [f"flying {name} with the {driver} fleet:", *lab.describe()]
 
 
 def _close_dashboard(server: viser.ViserServer | None, dashboard: LiveDashboard | None) -> None:
@@ -309,8 +352,12 @@ def _is_lab_error(exc: Exception) -> bool:
 
 
 def _report(result: FlightResult, metrics_file: str | None) -> int:
-    print(format_summary(result.metrics))
-    print(f"{result.outcome.value}: {result.reason}")
+    """The end of the flight on stdout (the table, or one line if no phase began), the metrics
+    file if asked; returns the exit code."""
+    if result.metrics.phases:
+        say(format_summary(result.metrics), f"{result.outcome.value}: {result.reason}")
+    else:  # the station ended on the ground: a table of nothing would say "mission FAILED"
+        say(f"{result.outcome.value} before take-off: {result.reason}; nothing flew")
     if metrics_file:
         path = Path(metrics_file)
         try:

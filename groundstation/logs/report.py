@@ -96,6 +96,13 @@ def _float(value: object) -> float:
     return float(value)
 
 
+def default_report_dir(log_path: str | Path) -> Path:
+    """Where a report goes when no folder is given: ``LOG-report`` beside ``LOG.mcap`` (a log's
+    report stays with it, and two logs' reports do not overwrite each other)."""
+    path = Path(log_path)
+    return path.with_name(f"{path.stem}-report")
+
+
 def write_report(log_path: str | Path, out_dir: str | Path) -> list[Path]:
     """Write the figures and the metrics of a flight log into ``out_dir`` (created if needed).
 
