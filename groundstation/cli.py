@@ -1,9 +1,12 @@
 """The `catenary` command line.
 
 Exit codes (DESIGN.md): 0 success, 1 mission failed or aborted by safety, 2 bad input,
-130 interrupted by the user. Errors a user can cause print one line, ``error: where: what``,
-never a traceback: argparse's own errors too (:class:`Parser`), and every flag is checked
-while parsing (:mod:`groundstation.flags`), before anything starts.
+130 interrupted by the user, 141 stdout's reader went away (``| head``; quiet, as a command
+killed by SIGPIPE: :mod:`groundstation.output`). Errors a user can cause print one line,
+``error: where: what``, never a traceback: argparse's own errors too (:class:`Parser`), and
+every flag is checked while parsing (:mod:`groundstation.flags`), before anything starts — a
+flight log given where a mission is expected included. A command without its sub-command
+lists them on stderr, exit 2.
 
 SIGINT and SIGTERM are caught from the first line of :func:`main` on, before the heavy imports
 (pydantic, PyBullet, viser: they happen inside the handlers), so an early Ctrl-C or SIGTERM is
@@ -219,7 +222,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="with the dashboard: fly at once instead of waiting for its Start button, "
         "and exit when the flight ends",
     )
-    fly.add_argument("--quiet", action="store_true", help="print only the final table")
+    fly.add_argument(
+        "--quiet",
+        action="store_true",
+        help="no progress: print only the dashboard's address, the log's path, the final "
+        "table and the outcome",
+    )
     fly.set_defaults(handler=_fly, check_flags=_check_mission_file, interrupted="before take-off")
 
     log = commands.add_parser("log", help="flight logs: info, recover")

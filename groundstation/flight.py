@@ -192,7 +192,8 @@ def fly(args: argparse.Namespace) -> int:
             url = url_of(args.dashboard_host, server.get_port())
             then = "press Start there to take off" if interactive else "flying now"
             say(f"dashboard: {url} ({then}; Ctrl-C lands and exits)")
-        result, by_signal = asyncio.run(_run(station, dashboard, lab))
+        with asyncio.Runner(loop_factory=new_loop) as runner:
+            result, by_signal = runner.run(_run(station, dashboard, lab))
     except LabError as exc:
         _close_dashboard(server, dashboard)
         if recorder is not None:
@@ -227,6 +228,22 @@ def fly(args: argparse.Namespace) -> int:
     with interrupts.deferred():
         _close_dashboard(server, dashboard)
     return code
+
+
+def new_loop() -> asyncio.AbstractEventLoop:
+    """An event loop, made with the signals deferred: a signal raised in the middle of its
+    making leaves it half-built, and its finalizer then prints a traceback at exit (seen: 3
+    SIGTERMs in 10 sent right after the dashboard's line).
+
+    Raises:
+        Interrupted: a signal arrived meanwhile (the loop is closed).
+    """
+    with interrupts.deferred() as signals:
+        loop = asyncio.new_event_loop()
+    if signals:
+        loop.close()
+        raise interrupts.Interrupted(signals[0])
+    return loop
 
 
 def _banner(name: str, lab: RealLab | None, driver: str, args: argparse.Namespace) -> list[str]:

@@ -1,0 +1,259 @@
+"""The command line's rough edges (issue 12, item 10): no sub-command, a flight log given as a
+mission, a reader that stops early (``| head``), what ``--quiet`` prints, the report's default
+folder, no empty log when the lab never answered, Ctrl-C while waiting for Start."""
+
+from __future__ import annotations
+
+import gc
+import re
+import signal
+import subprocess
+import sys
+from asyncio.selector_events import BaseSelectorEventLoop
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from groundstation import interrupts
+from groundstation.cli import main
+from groundstation.flight import ProgressPrinter, new_loop
+from groundstation.output import EXIT_BROKEN_PIPE
+from groundstation.state_machine import State
+from groundstation.station import TickReport
+from groundstation.types import MocapFrame, Pose
+from tests.groundstation.dashboard.browser_support import free_port
+
+ROOT = Path(__file__).resolve().parents[2]
+CATENARY = [sys.executable, "-m", "groundstation.cli"]
+MCAP_MAGIC = b"\x89MCAP0\r\n"  # the MCAP specification's first bytes of a file
+
+
+@pytest.fixture(autouse=True)
+def _signal_handlers_back() -> Iterator[None]:
+    """main() takes over SIGINT and SIGTERM; give pytest its own back."""
+    saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    yield
+    for sig, handler in saved.items():
+        signal.signal(sig, handler)
+
+
+def run(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
+    """Exit code, stdout and stderr of ``catenary ARGV`` in this process."""
+    try:
+        code = main(argv)
+    except SystemExit as exit_:
+        code = int(exit_.code or 0)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.mark.parametrize(
+    ("argv", "commands"),
+    [
+        ([], ["check", "fly", "log", "replay", "sim", "report"]),
+        (["log"], ["info", "recover"]),
+        (["sim"], ["serve"]),
+    ],
+    ids=["catenary", "log", "sim"],
+)
+def test_a_command_alone_lists_its_commands_and_exits_2(
+    argv: list[str], commands: list[str], capsys: pytest.CaptureFixture[str]
+) -> None:
+    # Before: "error: catenary: the following arguments are required: COMMAND" and no list.
+    code, out, err = run(argv, capsys)
+    assert code == 2
+    assert out == ""
+    assert "error" not in err
+    listed = {line.split()[0] for line in err.splitlines() if re.match(r" {4}\S", line)}
+    assert listed == set(commands), err
+
+
+@pytest.mark.parametrize("name", ["flight.mcap", "flight.bin"], ids=["suffix", "magic-bytes"])
+@pytest.mark.parametrize("command", [["fly"], ["check"], ["sim", "serve"]], ids=" ".join)
+def test_a_flight_log_given_as_a_mission_says_how_to_replay_it(
+    name: str, command: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # Before: "error: FILE: is not UTF-8 text".
+    log = tmp_path / name
+    log.write_bytes(MCAP_MAGIC + bytes(range(256)))
+    code, out, err = run([*command, str(log)], capsys)
+    assert code == 2
+    assert err == (
+        f"error: {log}: this is a flight log, not a mission: replay it with "
+        f"'catenary replay {log}'\n"
+    )
+    assert out == ""
+
+
+def test_a_mission_named_like_a_mission_is_still_checked(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    code, out, _ = run(["check", "missions/hover.yaml"], capsys)
+    assert code == 0 and "ok: missions/hover.yaml is valid" in out
+
+
+def closed_stdout(*args: str) -> tuple[int, str]:
+    """Run ``catenary ARGS`` with its stdout's reader gone before it writes (as ``| head``
+    leaves it once head has its lines); exit code and stderr."""
+    process = subprocess.Popen(
+        [*CATENARY, *args], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    assert process.stdout is not None and process.stderr is not None
+    process.stdout.close()
+    with process.stderr:
+        err = process.stderr.read()
+    process.wait(timeout=60)
+    return process.returncode, err
+
+
+def test_check_into_a_reader_gone_is_a_quiet_exit() -> None:
+    # Before: a BrokenPipeError traceback (or "Exception ignored ... BrokenPipeError").
+    code, err = closed_stdout("check", "missions/drag_then_roll.yaml")
+    assert code == EXIT_BROKEN_PIPE, err
+    assert err == ""
+
+
+@pytest.fixture(scope="module")
+def quiet_flight(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
+    """hover flown --quiet --headless --speed max: its log and stdout."""
+    log = tmp_path_factory.mktemp("quiet") / "hover.mcap"
+    result = subprocess.run(
+        [*CATENARY, "fly", "missions/hover.yaml", "--headless", "--quiet", "--speed", "max",
+         "--log", str(log)],
+        cwd=ROOT, capture_output=True, text=True, timeout=180,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stdout + result.stderr
+    return log, result.stdout
+
+
+@pytest.mark.slow
+def test_quiet_prints_only_the_log_the_table_and_the_outcome(quiet_flight: tuple[Path, str]):
+    # Before: "flying hover in the simulated lab (...)" first. (PyBullet's build line goes to
+    # stderr since pybullet 3.0.8; were it on stdout, this would catch it too.)
+    log, out = quiet_flight
+    lines = out.splitlines()
+    assert lines[0].startswith(f"log: {log} (")
+    assert lines[1].startswith("phase ")
+    assert lines[-2:] == ["mission succeeded", "completed: every step done"]
+    assert not [line for line in lines if line.startswith(("[", "flying", "pybullet"))], out
+
+
+@pytest.mark.slow
+def test_log_info_into_a_reader_gone_is_a_quiet_exit(quiet_flight: tuple[Path, str]) -> None:
+    code, err = closed_stdout("log", "info", str(quiet_flight[0]))
+    assert code == EXIT_BROKEN_PIPE, err
+    assert err == ""
+
+
+@pytest.mark.slow
+def test_report_without_a_folder_writes_beside_the_log(quiet_flight: tuple[Path, str]) -> None:
+    # Before: "error: -o/--output: the following arguments are required".
+    log = quiet_flight[0]
+    result = subprocess.run(
+        [*CATENARY, "report", str(log)], cwd=ROOT, capture_output=True, text=True, timeout=180
+    )
+    assert result.returncode == 0, result.stderr
+    folder = log.with_name("hover-report")
+    assert result.stdout.splitlines()[0] == f"report of {log} in {folder}:"
+    assert sorted(p.name for p in folder.iterdir()) == sorted(
+        ["positions.png", "xy_path.png", "errors.png", "tilt.png", "metrics.json"]
+    )
+
+
+@pytest.mark.slow
+def test_a_lab_that_never_answered_leaves_no_log(tmp_path: Path) -> None:
+    # Before: the log was made before connecting and left behind, holding no tick.
+    log = tmp_path / "never.mcap"
+    result = subprocess.run(
+        [*CATENARY, "fly", "missions/hover.yaml", "--fleet", "crazyflie", "--headless",
+         "--log", str(log)],
+        cwd=ROOT, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert "connection refused" in result.stderr and "Traceback" not in result.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.fixture(scope="module")
+def interrupted_wait(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, str, str]:
+    """hover with the dashboard, Ctrl-C while it waits for Start: exit code, stdout, stderr."""
+    log = tmp_path_factory.mktemp("wait") / "waited.mcap"
+    process = subprocess.Popen(
+        [*CATENARY, "fly", "missions/hover.yaml", "--dashboard-port", str(free_port()),
+         "--log", str(log)],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert process.stdout is not None
+        lines: list[str] = []
+        while not lines or " waiting " not in lines[-1]:  # the status line: it ticks, waiting
+            lines.append(process.stdout.readline())
+            assert lines[-1], "".join(lines)
+        process.send_signal(signal.SIGINT)
+        out, err = process.communicate(timeout=60)
+    finally:
+        process.kill()
+    return process.returncode, "".join(lines) + out, err
+
+
+@pytest.mark.slow
+def test_ctrl_c_before_start_says_nothing_flew_without_a_table(
+    interrupted_wait: tuple[int, str, str],
+) -> None:
+    # Before: exit 130 after the summary table of nothing, ending "mission FAILED".
+    code, out, err = interrupted_wait
+    assert code == 130, out + err
+    assert out.splitlines()[-1] == (
+        "interrupted before take-off: interrupted by the user; nothing flew"
+    )
+    assert "mission FAILED" not in out and "phase " not in out
+    assert "Traceback" not in err
+
+
+def ground_tick(time_s: float, state: State) -> TickReport:
+    """A tick on the ground at ``time_s`` (s of sim or mocap time) in ``state``."""
+    box = Pose(np.array([1.5, 1.5, 0.08]), np.array([0.0, 0.0, 0.0, 1.0]))
+    frame = MocapFrame(round(time_s * 8), time_s, {"box": box}, time_s)
+    return TickReport(frame, 0, "takeoff", state.value, {}, {}, 0.2, None, None, None, False, {})
+
+
+def test_the_status_line_is_printed_once_while_waiting_then_every_period(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    # Before: one line every 5 s of sim time on the ground too.
+    printer = ProgressPrinter(steps=5, quiet=False)
+    frame_s = 0.125  # exact in binary: the lines fall on whole periods
+    waited = [ground_tick(i * frame_s, State.WAITING) for i in range(int(30 / frame_s))]
+    flown = [ground_tick(30 + i * frame_s, State.TAKING_OFF) for i in range(int(12 / frame_s) + 1)]
+    for report in waited + flown:
+        printer.tick(report)
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[6] for line in lines] == ["waiting", "taking_off", "taking_off"]
+    assert lines[0].startswith("[   0.00 s] step 1/5 takeoff  waiting ")
+    assert lines[1].startswith("[  35.00 s]") and lines[2].startswith("[  40.00 s]")
+
+
+def test_a_signal_while_the_event_loop_is_made_leaves_no_half_built_loop(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # Before (asyncio.run): SIGTERM right after the dashboard's line, 3 runs in 10 printed
+    # "Exception ignored in BaseEventLoop.__del__ ... AttributeError: ... '_ssock'" at exit.
+    make_self_pipe = BaseSelectorEventLoop._make_self_pipe
+
+    def signalled_midway(loop: BaseSelectorEventLoop) -> None:
+        signal.raise_signal(signal.SIGTERM)  # as if it arrived here, the loop half made
+        make_self_pipe(loop)
+
+    monkeypatch.setattr(BaseSelectorEventLoop, "_make_self_pipe", signalled_midway)
+    unraisable: list[sys.UnraisableHookArgs] = []
+    monkeypatch.setattr(sys, "unraisablehook", unraisable.append)
+    interrupts.install()
+    with pytest.raises(interrupts.Interrupted) as raised:
+        new_loop()
+    signum = raised.value.signum
+    del raised  # its traceback holds the frame that holds the loop
+    gc.collect()
+    assert [str(u.exc_value) for u in unraisable] == []
+    assert signum == signal.SIGTERM
