@@ -5,6 +5,7 @@ folder, no empty log when the lab never answered, Ctrl-C while waiting for Start
 from __future__ import annotations
 
 import gc
+import json
 import re
 import signal
 import subprocess
@@ -257,3 +258,15 @@ def test_a_signal_while_the_event_loop_is_made_leaves_no_half_built_loop(
     gc.collect()
     assert [str(u.exc_value) for u in unraisable] == []
     assert signum == signal.SIGTERM
+
+
+@pytest.mark.slow
+def test_a_flight_whose_reader_is_gone_flies_on_to_its_own_exit_code(tmp_path: Path) -> None:
+    # Before: the progress printer's BrokenPipeError came out of a tick and ended the flight
+    # with a traceback. A pager must not cut a flight short.
+    metrics = tmp_path / "hover.json"
+    code, err = closed_stdout("fly", "missions/hover.yaml", "--headless", "--speed", "max",
+                              "--no-log", "--metrics", str(metrics))  # fmt: skip
+    assert code == 0, err
+    assert "Traceback" not in err and "BrokenPipe" not in err
+    assert json.loads(metrics.read_text())["success"] is True
