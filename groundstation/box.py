@@ -343,6 +343,18 @@ def pivot_point(box: BoxGeometry, position_com: ArrayLike, yaw_rad: float) -> Fl
     return _vector3("position_com", position_com) + _rot_z(yaw_rad) @ edge_b
 
 
+def centre_travel_when_tipped_m(box: BoxGeometry, tip_rad: float) -> float:
+    """How far forward the centre of mass moves when the box tips by ``tip_rad`` about its
+    front-bottom edge without slipping (m, horizontal, along the heading).
+
+    The centre sits at ``[−l/2, h/2]`` from the pivot in the vertical plane of the heading;
+    rotated by φ it is at ``[−l/2 cos φ + h/2 sin φ, …]``, hence l/2 (1 − cos φ) + h/2 sin φ.
+    A box that moves further than this has slid on the floor.
+    """
+    half_l, half_h = 0.5 * box.length_m, 0.5 * box.height_m
+    return half_l * (1.0 - math.cos(tip_rad)) + half_h * math.sin(tip_rad)
+
+
 def tipping_reference(
     box: BoxGeometry,
     pivot_world: ArrayLike,

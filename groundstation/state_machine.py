@@ -16,7 +16,6 @@ number of retries. Every transition carries a reason for people.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from enum import Enum
@@ -27,6 +26,7 @@ import numpy as np
 from groundstation.box import (
     BoxGeometry,
     BoxReference,
+    centre_travel_when_tipped_m,
     pivot_point,
     reference_along,
     tipping_reference,
@@ -53,6 +53,8 @@ ENGAGED_TENSION_N = 0.03
 BALANCE_RAD = math.pi / 4
 TIP_GAIN = 1.0
 ROLL_REST_TILT_RAD = 0.15
+ROLL_SLIDE_M = 0.03
+"""A roll whose box moves this much further than tipping alone explains has slid (m)."""
 
 
 class State(Enum):
@@ -135,9 +137,9 @@ class StepRunner:
             Transition(now_s, self.step.index, self.step.action, state, reason, warning)
         )
 
-    def _finish(self, now_s: float, success: bool, reason: str) -> None:
+    def _finish(self, now_s: float, success: bool, reason: str, warning: bool = False) -> None:
         self.finished, self.success, self.reason = True, success, reason
-        self._enter(now_s, State.DONE, reason)
+        self._enter(now_s, State.DONE, reason, warning)
 
     def begin(self, now_s: float, estimator: Estimator) -> Command:
         """Start the step."""
@@ -363,8 +365,7 @@ class BoxRunner(StepRunner):
 
     def _retry_or_fail(self, now_s: float, estimator: Estimator, why: str) -> None:
         if self._retries_left <= 0:
-            self._finish(now_s, False, f"{why}; no retries left")
-            self.transitions[-1] = dataclasses.replace(self.transitions[-1], warning=True)
+            self._finish(now_s, False, f"{why}; no retries left", warning=True)
             return
         self._retries_left -= 1
         self._free(now_s, estimator, f"{why}; retrying ({self._retries_left} left)", True)
@@ -453,8 +454,22 @@ class BoxRunner(StepRunner):
         self.tip_rad = tipped
         if tipped > BALANCE_RAD + 0.1:
             self._past_balance = True
-        travelled = float(np.linalg.norm((box.position - self._face_start_position)[:2]))
+        moved = (box.position - self._face_start_position)[:2]
+        travelled = float(np.linalg.norm(moved))
         face_travel = (self.flight.box.length_m + self.flight.box.height_m) / 2.0
+        forward = moved[0] * math.cos(roll.heading_rad) + moved[1] * math.sin(roll.heading_rad)
+        slid = forward - centre_travel_when_tipped_m(self.flight.box, max(tipped, 0.0))
+        if not self._past_balance and slid > ROLL_SLIDE_M:
+            # Retrying would only push it further: the floor does not hold the pivot edge.
+            self._face_pivot = None
+            self._finish(
+                now_s,
+                False,
+                f"the box slides instead of tipping ({slid:.2f} m at a tip of "
+                f"{math.degrees(tipped):.0f}°): the floor is too slippery to roll it; drag it",
+                warning=True,
+            )
+            return Command()
         if self._past_balance and box.tilt_rad < ROLL_REST_TILT_RAD and tipped > 1.2:
             self._face_pivot = None
             self._faces_done += 1

@@ -264,6 +264,8 @@ class Station:
                     abort_until = now + ABORT_WAIT_S
                     self.fleet.land(ABORT_LAND_S)
                     ending = State.LANDING
+                    words = f"landing: step {index + 1} failed"
+                    self._emit(Transition(now, index, runner.step.action, ending, words, True))
                     continue
                 index += 1
                 runner = None

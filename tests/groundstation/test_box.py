@@ -16,6 +16,7 @@ from groundstation.box import (
     BoxReference,
     ContactGeometry,
     box_rotation,
+    centre_travel_when_tipped_m,
     contact_points,
     force_to_slide_n,
     force_to_tip_n,
@@ -438,3 +439,16 @@ def test_reference_arrays_are_read_only_copies() -> None:
     assert ref.position[0] == 1.0
     with pytest.raises(ValueError):
         ref.position[0] = 5.0
+
+
+def test_centre_travel_when_tipped_follows_the_pivot_rotation() -> None:
+    box = BoxGeometry(width_m=0.2, length_m=0.3, height_m=0.1, mass_kg=0.1)
+    assert centre_travel_when_tipped_m(box, 0.0) == 0.0
+    # A quarter turn about the front edge: the centre goes from l/2 behind it to h/2 ahead.
+    assert centre_travel_when_tipped_m(box, math.pi / 2) == pytest.approx(0.15 + 0.05)
+    # Against the rotated corner-to-centre vector, at any angle.
+    for tip in np.linspace(0.0, math.pi / 2, 7):
+        start = np.array([-0.15, 0.05])
+        c, s = math.cos(tip), math.sin(tip)
+        turned = np.array([c * start[0] + s * start[1], -s * start[0] + c * start[1]])
+        assert centre_travel_when_tipped_m(box, tip) == pytest.approx(turned[0] - start[0])
