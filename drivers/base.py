@@ -37,6 +37,11 @@ class FleetDriver(ABC):
         """Arm both vehicles' motors."""
 
     @abstractmethod
+    def disarm(self) -> None:
+        """Disarm both vehicles' motors once they are down (a landed vehicle stays armed
+        otherwise: a stray setpoint would spin it up)."""
+
+    @abstractmethod
     def takeoff(self, height_m: float, duration_s: float) -> None:
         """High-level take-off of both vehicles to an absolute height."""
 

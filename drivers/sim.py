@@ -49,6 +49,11 @@ class SimFleet(FleetDriver):
         for name in VEHICLES:
             self._lab.vehicle(name).arm()
 
+    def disarm(self) -> None:
+        for name in VEHICLES:
+            if name not in self._lost:
+                self._lab.vehicle(name).arm(False)
+
     def takeoff(self, height_m: float, duration_s: float) -> None:
         for name in VEHICLES:
             self._lab.vehicle(name).takeoff(height_m, duration_s)

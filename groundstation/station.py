@@ -9,7 +9,8 @@ sends. Its compute time is measured (the frame budget is 1 / rate).
 Stopping: the mission ends, the safety monitor decides to land (stale mocap, lost link),
 an emergency stop is requested, or :meth:`Station.request_stop` is called (Ctrl-C, the
 dashboard's Land) — then both vehicles land, the loop keeps ticking until they are down, and
-:meth:`run` returns.
+:meth:`run` returns. Landed vehicles are disarmed (not after an emergency stop: they are
+locked), and the loop ticks on the ground until they report it.
 
 The operator's controls (the dashboard) are requests the loop takes at its next tick: start
 (a station made with ``wait_for_start`` ticks on the ground until then), hold and resume,
@@ -76,6 +77,8 @@ ABORT_LAND_S = 3.0
 ABORT_WAIT_S = ABORT_LAND_S + 1.5
 ESTIMATOR_SETTLE_TIMEOUT_S = 5.0
 """Longest wait after the start for the onboard estimators to settle on the mocap (s)."""
+DISARM_TIMEOUT_S = 1.0
+"""Longest wait after landing for the vehicles to report themselves disarmed (s)."""
 
 
 class Outcome(Enum):
@@ -272,9 +275,38 @@ class Station:
                 if index >= len(self.plan):
                     break
         wall = time.perf_counter() - wall_start
+        if ending is not State.STOPPED:  # an emergency stop has locked them already
+            await self._disarm(min(index, len(self.plan) - 1))
         success = outcome is Outcome.COMPLETED
         metrics = compute_metrics(self.recorder, success=success, wall_time_s=wall)
         return FlightResult(outcome, reason, metrics)
+
+    async def _disarm(self, step: int) -> None:
+        """Disarm the landed vehicles and tick on the ground until they say so (or
+        :data:`DISARM_TIMEOUT_S` passes: a warning names the vehicles still armed)."""
+        self.fleet.disarm()
+        action = self.plan[step].action
+        deadline: float | None = None
+        while True:
+            frame, started, statuses = await self._ground_frame()
+            now = frame.time_s
+            if self._estop:
+                self.fleet.emergency_stop()
+            armed = [
+                name
+                for name, status in statuses.items()
+                if status.armed and status.link is LinkState.CONNECTED
+            ]
+            deadline = now + DISARM_TIMEOUT_S if deadline is None else deadline
+            self._publish_ground(frame, started, statuses, State.DONE, step)
+            if not armed:
+                self._emit(Transition(now, step, action, State.DONE, "landed and disarmed"))
+                return
+            if now > deadline:
+                words = f"{', '.join(armed)} still reports armed {DISARM_TIMEOUT_S:.0f} s after "
+                words += "the disarm request: disarm it by hand before approaching"
+                self._emit(Transition(now, step, action, State.DONE, words, True))
+                return
 
     def _cut_motors_while_ending(
         self, now: float, runner: StepRunner, reason: str, ending: State | None
@@ -373,12 +405,13 @@ class Station:
         started: float,
         statuses: dict[str, VehicleStatus],
         state: State,
+        step: int = 0,
     ) -> None:
         """Publish a tick on the ground (nothing sent) to the subscribers."""
         report = TickReport(
             frame,
-            0,
-            self.plan[0].action,
+            step,
+            self.plan[step].action,
             state.value,
             {},
             statuses,

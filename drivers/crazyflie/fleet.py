@@ -190,6 +190,10 @@ class CrazyflieFleet(FleetDriver):
         for vehicle in self._vehicles.values():
             vehicle.arm()
 
+    def disarm(self) -> None:
+        for vehicle in self._vehicles.values():
+            vehicle.disarm()
+
     def takeoff(self, height_m: float, duration_s: float) -> None:
         for vehicle in self._vehicles.values():
             vehicle.takeoff(height_m, duration_s)

@@ -15,6 +15,7 @@ from groundstation.types import Pose, Setpoint
 
 ESTOP = ("estop",)
 ARM = ("arm",)
+DISARM = ("disarm",)
 RESET_ESTIMATOR = ("reset_estimator",)
 
 
@@ -59,7 +60,7 @@ def send_pose(cf: Any, pose: Pose, with_orientation: bool) -> bool:
 
 
 def send_command(cf: Any, command: tuple[Any, ...]) -> bool:
-    """Emergency stop, estimator reset, arm, take-off or land; False for an unknown command."""
+    """Emergency stop, estimator reset, arm, disarm, take-off or land; False if unknown."""
     match command:
         case ("estop",):
             cf.supervisor.send_emergency_stop()
@@ -67,6 +68,8 @@ def send_command(cf: Any, command: tuple[Any, ...]) -> bool:
             cf.param.set_value(RESET_ESTIMATION_PARAM, 1)
         case ("arm",):
             cf.supervisor.send_arming_request(True)
+        case ("disarm",):
+            cf.supervisor.send_arming_request(False)
         case ("takeoff", height_m, duration_s):
             # Relax the low-level priority, then give the high-level commander its goal at once:
             # after a notify-stop alone the planner idles with its null setpoint (motors off).

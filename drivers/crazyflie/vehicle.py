@@ -32,6 +32,7 @@ from drivers.base import DriverError
 from drivers.crazyflie.mailbox import Mailbox
 from drivers.crazyflie.sender import (
     ARM,
+    DISARM,
     ESTOP,
     RESET_ESTIMATOR,
     land_command,
@@ -308,6 +309,10 @@ class CrazyflieVehicle:
     def arm(self) -> None:
         """Ask the supervisor to arm the motors."""
         self._command(ARM)
+
+    def disarm(self) -> None:
+        """Ask the supervisor to disarm the motors (after landing)."""
+        self._command(DISARM)
 
     def takeoff(self, height_m: float, duration_s: float) -> None:
         """High-level take-off to ``height_m`` (absolute) in ``duration_s``, keeping yaw."""

@@ -78,6 +78,11 @@ class HighLevelCommander:
     def __init__(self) -> None:
         self._segment: _Segment | None = None
 
+    @property
+    def idle(self) -> bool:
+        """No plan: motors off until the next command."""
+        return self._segment is None
+
     def setpoint(self, t_s: float) -> FullState | None:
         """The setpoint at ``t_s``, or None when idle (motors off); ends finished landings."""
         segment = self._segment

@@ -262,12 +262,15 @@ class Firmware:
         """Plan a climb to ``height_m`` (world z, m) over ``duration_s`` (s), keeping x, y, yaw.
 
         Returns:
-            False (ignored) when disarmed, locked, under low-level priority, or before the
-            first :meth:`step` (no state estimate yet).
+            False (ignored) when disarmed, locked, under low-level priority, before the
+            first :meth:`step` (no state estimate yet), or when the planner is not idle: as
+            the firmware's planner (plan_takeoff), a vehicle in the air refuses a take-off.
 
         Raises:
             ValueError: if ``duration_s`` is not positive.
         """
+        if not self._planner.idle:
+            return False
         here = self._claim_high_level(t_s)
         if here is None:
             return False
@@ -277,7 +280,12 @@ class Firmware:
     def land(self, height_m: float, duration_s: float, t_s: float) -> bool:
         """Plan a descent to ``height_m`` (m) over ``duration_s`` (s); motors off at the end.
 
-        Returns and raises as :meth:`takeoff`.
+        Returns:
+            False (ignored) when disarmed, locked, under low-level priority, or before the
+            first :meth:`step`.
+
+        Raises:
+            ValueError: if ``duration_s`` is not positive.
         """
         here = self._claim_high_level(t_s)
         if here is None:

@@ -329,6 +329,15 @@ def test_takeoff_and_land_relax_the_priority_first_and_keep_yaw(opened):
     assert cf.sent[4][2:] == ((0.0, 2.5), {"yaw": None})
 
 
+def test_disarm_asks_the_supervisor(opened):
+    vehicle, cf = opened()
+    vehicle.arm()
+    vehicle.disarm()
+    assert wait_until(lambda: len(cf.sent) == 2)
+    assert cf.calls() == [("supervisor", "send_arming_request")] * 2
+    assert [sent[2] for sent in cf.sent] == [(True,), (False,)]
+
+
 def test_setpoint_and_pose_reach_cflib_in_its_units(opened):
     vehicle, cf = opened()
     vehicle.send_setpoint(

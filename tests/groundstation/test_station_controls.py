@@ -459,3 +459,23 @@ def test_switch_to_roll_on_a_slippery_floor_warns_that_the_box_slides_first() ->
     reason = warnings[0].reason
     assert f"slides ({budget.to_slide_n:.2f} N) before it tips ({budget.to_tip_n:.2f} N)" in reason
     assert f"μ = {switched.friction:g}" in reason and reason.endswith("drag it")
+
+
+@pytest.mark.parametrize("ending", ["mission done", "land requested"])
+def test_landed_vehicles_are_disarmed_and_the_reports_say_so(ending: str) -> None:
+    def operate(flight: Flight, report: TickReport, truth: Truth) -> None:
+        if ending == "land requested" and report.step == 1 and flight.once("land"):
+            flight.station.request_stop("land requested from the dashboard")
+
+    flight = Flight("hover", during=operate)
+    expected = Outcome.COMPLETED if ending == "mission done" else Outcome.INTERRUPTED
+    assert flight.result.outcome is expected
+    assert max(heights(flight.truth)) < ON_FLOOR_M
+    for status in flight.final_status.values():
+        assert not status.armed and not status.locked
+    last = flight.transitions[-1]
+    assert last.reason == "landed and disarmed" and not last.warning
+    # The flight's last ticks (the log's status channels, the dashboard) show it disarmed.
+    assert flight.reports[-1].state == "done"
+    assert not any(s.armed for s in flight.reports[-1].statuses.values())
+    assert flight.reports[-1].frame.time_s - last.time_s < 2 * TICK_S

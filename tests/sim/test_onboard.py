@@ -288,6 +288,24 @@ def test_takeoff_reaches_height_in_its_duration_and_landing_stops_the_motors() -
     assert lab.quad.p[2] < 0.02
 
 
+def test_a_second_takeoff_is_refused_until_the_planner_is_idle() -> None:
+    lab = Lab(Firmware(BOLT), RigidQuad(BOLT, (0.0, 0.0, 0.0)))
+    assert lab.fw.arm(True)
+    assert lab.fw.takeoff(1.0, 2.0, lab.t)
+    lab.fly(1.0)
+    assert not lab.fw.takeoff(0.3, 1.0, lab.t)  # climbing: refused, the climb goes on
+    lab.fly(1.5)
+    assert lab.quad.p[2] == pytest.approx(1.0, abs=0.05)
+    assert not lab.fw.takeoff(0.3, 1.0, lab.t)  # hovering at the goal: refused too
+    lab.fly(1.0)
+    assert lab.quad.p[2] == pytest.approx(1.0, abs=0.05)
+    assert lab.fw.land(0.0, 2.0, lab.t)
+    lab.fly(2.5)
+    assert lab.fw.takeoff(0.5, 2.0, lab.t)  # landed and idle: a take-off again
+    lab.fly(2.5)
+    assert lab.quad.p[2] == pytest.approx(0.5, abs=0.05)
+
+
 def test_low_level_preempts_high_level_until_notify_setpoint_stop() -> None:
     lab = Lab(Firmware(BOLT, requires_arming=False), RigidQuad(BOLT, (0.0, 0.0, 0.0)))
     assert lab.fw.takeoff(1.0, 2.0, lab.t)

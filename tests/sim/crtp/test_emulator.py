@@ -129,6 +129,20 @@ def test_arm_takeoff_full_state_land(rig: Rig, cflib_encoder) -> None:
 
 
 @pytest.mark.slow
+def test_a_second_takeoff_while_flying_is_refused(rig: Rig, cflib_encoder) -> None:
+    arm(rig)
+    hlc = HighLevelCommander(cflib_encoder)
+    hlc.takeoff(0.5, 1.5)
+    assert decode(rig.send(cflib_encoder.last())[0]).payload[3] == 0
+    rig.run_for(2.0)
+    hlc.takeoff(1.2, 1.0)  # the firmware plans a take-off only from idle
+    assert decode(rig.send(cflib_encoder.last())[0]).payload[3] == EBUSY
+    assert rig.emulator.stats.refused["hl_takeoff"] == 1
+    rig.run_for(1.5)
+    assert z_of(rig) == pytest.approx(0.5, abs=0.03)
+
+
+@pytest.mark.slow
 def test_go_to_relative_and_position_setpoint(rig: Rig, cflib_encoder) -> None:
     arm(rig)
     hlc = HighLevelCommander(cflib_encoder)
