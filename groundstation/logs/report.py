@@ -5,13 +5,17 @@ and once for the plotted series, and writes into the output folder:
 
 * ``positions.png`` — x, y and z against time: both quads, the box and the box's desired
   position (dashed), with the plan's phases shaded and labelled;
-* ``xy_path.png`` — the box's path in the floor plane over its desired path (equal aspect);
+* ``xy_path.png`` — the box's path in the floor plane over its desired path (equal aspect),
+  with where each box step began marked and named;
 * ``errors.png`` — the box's position error (desired − actual) per axis and its yaw error
   (wrapped to (−π, π]) against time, over the ticks that have both an estimate and a reference;
 * ``tilt.png`` — the box's tip angle against time;
 * ``metrics.json`` — :func:`~groundstation.logs.analysis.flight_metrics`.
 
-Times on the plots are seconds since the log's first message. Figures are drawn on
+Times on the plots are seconds since the log's first message. A line stops where its samples
+are more than :data:`GAP_S` apart (nothing was tracked there): no ramp is drawn across a gap.
+Traces that overlap (the two quads in formation, the box on its reference) stay visible: the
+first is drawn wide and pale, the second narrow on top of it. Figures are drawn on
 matplotlib's Agg canvas directly (``Figure`` + ``FigureCanvasAgg``): no display is needed and
 no global pyplot state or backend choice is touched.
 """
@@ -42,7 +46,12 @@ _AXES = ("x", "y", "z")
 _DEG_PER_RAD = 180.0 / np.pi
 _DPI = 120
 _BOX_COLOUR = "tab:green"
-_DESIRED_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.0}
+_DESIRED_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.0, "zorder": 3}
+_UNDER_STYLE = {"linewidth": 2.6, "alpha": 0.55, "zorder": 2}
+"""The first of two traces that may overlap: wide and pale, so the second shows on top."""
+_OVER_STYLE = {"linewidth": 1.0, "zorder": 3}
+GAP_S = 0.25
+"""Samples further apart than this (s) are not joined by a line."""
 _TRACKS = {"/cf1/state": "cf1", "/cf2/state": "cf2", "/box/state": "box", "/box/desired": "desired"}
 """Topic → name of the plotted track."""
 
@@ -96,6 +105,18 @@ def _float(value: object) -> float:
     return float(value)
 
 
+def broken_at_gaps(
+    times_s: np.ndarray, *series: np.ndarray, gap_s: float = GAP_S
+) -> tuple[np.ndarray, ...]:
+    """``times_s`` and each of ``series`` with a NaN inserted wherever two consecutive samples
+    are more than ``gap_s`` apart, so that a plotted line stops there instead of ramping."""
+    times = np.asarray(times_s, dtype=float)
+    at = np.flatnonzero(np.diff(times) > gap_s) + 1
+    return tuple(
+        np.insert(np.asarray(values, dtype=float), at, np.nan) for values in (times, *series)
+    )
+
+
 def write_report(log_path: str | Path, out_dir: str | Path) -> list[Path]:
     """Write the figures and the metrics of a flight log into ``out_dir`` (created if needed).
 
@@ -122,7 +143,7 @@ def write_report(log_path: str | Path, out_dir: str | Path) -> list[Path]:
         out.mkdir(parents=True, exist_ok=True)
         figures = (
             _positions(tracks, metrics.phases, origin_s),
-            _xy_path(tracks),
+            _xy_path(tracks, metrics.phases),
             _errors(tracks, metrics.phases, origin_s),
             _tilt(tracks["box"], metrics.phases, origin_s),
         )
@@ -171,31 +192,38 @@ def _legend(ax: Axes) -> None:
 def _positions(tracks: dict[str, _Track], phases: Sequence[PhaseRecord], origin_s: float) -> Figure:
     """x, y, z of both quads, the box and its desired position against time."""
     figure, axes = _figure(3, 8.0)
+    lines = (
+        ("cf1", "cf1", {"color": "tab:blue", **_UNDER_STYLE}),
+        ("cf2", "cf2", {"color": "tab:orange", **_OVER_STYLE}),
+        ("box", "box", {"color": _BOX_COLOUR, **_UNDER_STYLE}),
+        ("desired", "box desired", _DESIRED_STYLE),
+    )
     for index, ax in enumerate(axes):
-        for name, style in (("cf1", {"color": "tab:blue"}), ("cf2", {"color": "tab:orange"})):
+        for name, label, style in lines:
             track = tracks[name]
-            ax.plot(track.times - origin_s, track.axis(index), label=name, linewidth=1.0, **style)
-        box, desired = tracks["box"], tracks["desired"]
-        ax.plot(box.times - origin_s, box.axis(index), color=_BOX_COLOUR, label="box")
-        ax.plot(
-            desired.times - origin_s, desired.axis(index), label="box desired", **_DESIRED_STYLE
-        )
+            times, values = broken_at_gaps(track.times - origin_s, track.axis(index))
+            ax.plot(times, values, label=label, **style)
         ax.set_ylabel(f"{_AXES[index]} [m]")
     _shade_phases(axes, phases, origin_s)
     _legend(axes[0])
     return figure
 
 
-def _xy_path(tracks: dict[str, _Track]) -> Figure:
-    """The box's path in the floor plane over its desired path, equal aspect."""
+def _xy_path(tracks: dict[str, _Track], phases: Sequence[PhaseRecord]) -> Figure:
+    """The box's path in the floor plane over its desired path, equal aspect; where each box
+    step (drag, roll) began is marked and named."""
     figure = Figure(figsize=(7.0, 7.0), layout="constrained")
     FigureCanvasAgg(figure)
     ax = figure.subplots()
     desired, box = tracks["desired"], tracks["box"]
-    ax.plot(desired.axis(0), desired.axis(1), label="desired", **_DESIRED_STYLE)
-    ax.plot(box.axis(0), box.axis(1), color=_BOX_COLOUR, label="box")
-    if len(box.times_s):
-        ax.plot(box.position_m[0][0], box.position_m[1][0], "o", color=_BOX_COLOUR, label="start")
+    _, x, y = broken_at_gaps(desired.times, desired.axis(0), desired.axis(1))
+    ax.plot(x, y, label="desired", **_DESIRED_STYLE)
+    _, x, y = broken_at_gaps(box.times, box.axis(0), box.axis(1))
+    ax.plot(x, y, color=_BOX_COLOUR, label="box", **_UNDER_STYLE)
+    for number, (at_x, at_y, name) in enumerate(_box_step_starts(box, phases)):
+        label = "step start" if number == 0 else None
+        ax.plot(at_x, at_y, "o", color="black", markersize=5, label=label, zorder=4)
+        ax.annotate(name, (at_x, at_y), textcoords="offset points", xytext=(6, 6), fontsize=8)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
@@ -204,18 +232,33 @@ def _xy_path(tracks: dict[str, _Track]) -> Figure:
     return figure
 
 
+def _box_step_starts(box: _Track, phases: Sequence[PhaseRecord]) -> list[tuple[float, float, str]]:
+    """Where the box was (x, y) when each drag or roll step began, with the step's name."""
+    times = box.times
+    starts = []
+    for phase in phases:
+        if phase.action not in ("drag", "roll") or not len(times):
+            continue
+        at = min(int(np.searchsorted(times, phase.start_s)), len(times) - 1)
+        x, y = float(box.axis(0)[at]), float(box.axis(1)[at])
+        if np.isfinite(x) and np.isfinite(y):
+            starts.append((x, y, phase.name))
+    return starts
+
+
 def _errors(tracks: dict[str, _Track], phases: Sequence[PhaseRecord], origin_s: float) -> Figure:
     """Box position error (desired − actual) per axis and wrapped yaw error against time."""
     box, desired = tracks["box"], tracks["desired"]
     times, at_box, at_desired = np.intersect1d(box.times, desired.times, return_indices=True)
     figure, axes = _figure(4, 9.0)
-    for index in range(3):
-        error_m = desired.axis(index)[at_desired] - box.axis(index)[at_box]
-        axes[index].plot(times - origin_s, 1000.0 * error_m, color=_BOX_COLOUR, linewidth=1.0)
-        axes[index].set_ylabel(f"e{_AXES[index]} [mm]")
+    errors = [desired.axis(i)[at_desired] - box.axis(i)[at_box] for i in range(3)]
     yaw_error = np.asarray(desired.yaw_rad)[at_desired] - np.asarray(box.yaw_rad)[at_box]
-    wrapped = np.angle(np.exp(1j * yaw_error))
-    axes[3].plot(times - origin_s, _DEG_PER_RAD * wrapped, color=_BOX_COLOUR, linewidth=1.0)
+    errors.append(np.angle(np.exp(1j * yaw_error)))
+    times, *broken = broken_at_gaps(times - origin_s, *errors)
+    for index in range(3):
+        axes[index].plot(times, 1000.0 * broken[index], color=_BOX_COLOUR, linewidth=1.0)
+        axes[index].set_ylabel(f"e{_AXES[index]} [mm]")
+    axes[3].plot(times, _DEG_PER_RAD * broken[3], color=_BOX_COLOUR, linewidth=1.0)
     axes[3].set_ylabel("yaw error [deg]")
     for ax in axes:
         ax.axhline(0.0, color="black", linewidth=0.5)

@@ -10,11 +10,20 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from groundstation.logs.analysis import flight_metrics, metrics_from_log
 from groundstation.logs.reader import FlightLog, LogReadError
-from groundstation.logs.report import FIGURES, METRICS_FILE, ReportError, write_report
+from groundstation.logs.report import (
+    FIGURES,
+    METRICS_FILE,
+    ReportError,
+    _errors,
+    _Track,
+    broken_at_gaps,
+    write_report,
+)
 from groundstation.metrics import FlightRecorder, compute_metrics
 from tests.groundstation.logs.test_reader import (
     PHASES,
@@ -169,3 +178,28 @@ def test_write_report_into_a_file_is_a_report_error(flight: Path, tmp_path: Path
     blocker.write_text("")
     with pytest.raises(ReportError, match=r"blocker/out: cannot write: Not a directory"):
         write_report(flight, blocker / "out")
+
+
+def test_lines_break_where_samples_are_further_apart_than_the_gap() -> None:
+    times = np.array([0.0, 0.1, 0.2, 5.0, 5.1])
+    values = np.array([1.0, 2.0, 3.0, 4.0, 5.0])
+    broken_times, broken_values = broken_at_gaps(times, values, gap_s=0.25)
+    np.testing.assert_array_equal(broken_times, [0.0, 0.1, 0.2, np.nan, 5.0, 5.1])
+    np.testing.assert_array_equal(broken_values, [1.0, 2.0, 3.0, np.nan, 4.0, 5.0])
+    assert all(len(a) == 0 for a in broken_at_gaps(np.array([]), np.array([])))
+
+
+def test_the_error_plot_draws_no_ramp_between_two_tracked_steps() -> None:
+    box, desired = _Track(), _Track()
+    for tick in range(240):  # 2 s of box, a reference only in the first and the last 0.5 s
+        t = tick / 120
+        box.append(t, {"position": [0.0, 0.0, 0.05], "yaw": 0.0})
+        if t < 0.5 or t >= 1.5:
+            desired.append(t, {"position": [0.01 if t < 0.5 else 0.03, 0.0, 0.05], "yaw": 0.0})
+    figure = _errors({"box": box, "desired": desired}, (), 0.0)
+    x, ex = figure.axes[0].get_lines()[0].get_data()
+    gap = np.flatnonzero(np.isnan(ex))
+    assert len(gap) == 1 and np.isnan(x[gap[0]])
+    assert x[gap[0] - 1] < 0.5 <= 1.5 <= x[gap[0] + 1]
+    np.testing.assert_allclose(ex[: gap[0]], 10.0)  # mm
+    np.testing.assert_allclose(ex[gap[0] + 1 :], 30.0)
