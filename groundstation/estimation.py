@@ -134,6 +134,49 @@ class BoxYaw:
         return self.yaw_rad
 
 
+class SteadyTilt:
+    """The box's tilt away from its nearest face, de-noised for reporting (rad).
+
+    The angle from world z of the mean, over the last ``frames`` poses, of the box axis
+    nearest to world z (signed to point up). Mocap attitude noise of about 1° a frame would
+    otherwise read as a tipped box: the largest of thousands of noisy tilts is several times
+    the noise. Only a box at rest is averaged: the window restarts when another axis becomes
+    the nearest (the box went over an edge) or a pose turns more than ``moving_rad`` from the
+    window's mean (it is moving). nan until the window is full; the controller uses the raw
+    tilt, not this.
+    """
+
+    def __init__(self, frames: int = 60, moving_rad: float = math.radians(5.0)) -> None:
+        self._ups: deque[np.ndarray] = deque(maxlen=frames)
+        self._sum = np.zeros(3)
+        self._axis: int | None = None
+        self._moving_cos = math.cos(moving_rad)
+
+    def update(self, pose: Pose) -> None:
+        rotation = pose.rotation()
+        axis = int(np.argmax(np.abs(rotation[2])))
+        up = rotation[:, axis] * math.copysign(1.0, rotation[2, axis])
+        mean = self._sum / max(len(self._ups), 1)
+        moving = bool(self._ups) and float(up @ mean) < self._moving_cos * float(
+            np.linalg.norm(mean)
+        )
+        if axis != self._axis or moving:
+            self._ups.clear()
+            self._sum = np.zeros(3)
+            self._axis = axis
+        if len(self._ups) == self._ups.maxlen:
+            self._sum -= self._ups[0]
+        self._ups.append(up)
+        self._sum += up
+
+    @property
+    def tilt_rad(self) -> float:
+        if len(self._ups) < self._ups.maxlen:  # type: ignore[operator]
+            return math.nan
+        norm = float(np.linalg.norm(self._sum))
+        return math.acos(min(1.0, self._sum[2] / norm))
+
+
 def vehicle_state(tracker: BodyTracker, now_s: float) -> VehicleState | None:
     """The tracker's estimate as a VehicleState, or None before the first pose."""
     if tracker.pose is None:
@@ -173,6 +216,7 @@ class Estimator:
         self.trackers = {name: BodyTracker() for name in (*masses_kg, "box")}
         self.tensions = {name: TensionEstimator(mass) for name, mass in masses_kg.items()}
         self._box_yaw = BoxYaw(initial_box_yaw_rad)
+        self._steady_tilt = SteadyTilt()
         self._yaw_history: deque[tuple[float, float]] = deque(maxlen=7)
         self._box_cache: tuple[float, BoxState | None] | None = None
 
@@ -186,6 +230,7 @@ class Estimator:
         box_pose = poses.get("box")
         if box_pose is not None:
             self._yaw_history.append((time_s, self._box_yaw.update(box_pose)))
+            self._steady_tilt.update(box_pose)
         for name, tension in self.tensions.items():
             tension.update(time_s, self.trackers[name], thrusts_n.get(name, math.nan))
 
@@ -207,6 +252,11 @@ class Estimator:
         if len(history) >= 2 and history[-1][0] > history[0][0]:
             rate = (history[-1][1] - history[0][1]) / (history[-1][0] - history[0][0])
         return box_state(self.trackers["box"], self._box_yaw, rate, now_s)
+
+    @property
+    def steady_box_tilt_rad(self) -> float:
+        """The box's tilt de-noised for reports (:class:`SteadyTilt`), nan until known."""
+        return self._steady_tilt.tilt_rad
 
     def box_pose(self) -> Pose | None:
         """The box's last seen pose (for its full attitude), or None."""

@@ -130,6 +130,13 @@ class StepRunner:
         self.reason = ""
         self.transitions: list[Transition] = []
         self.started_s = 0.0
+        self.faces_rolled = 0
+        """Faces the box has been rolled over in this step (box steps)."""
+
+    def face_tip(self, estimator: Estimator) -> tuple[float, float] | None:
+        """While a roll tips the box over a face: how far it has tipped about the pivot edge
+        since the face began, and how far the profile wants it now (rad). None otherwise."""
+        return None
 
     def _enter(self, now_s: float, state: State, reason: str, warning: bool = False) -> None:
         self.state = state
@@ -296,10 +303,10 @@ class BoxRunner(StepRunner):
         self._retries_left = getattr(step.spec, "max_retries", 2)
         self._path_time_s = 0.0
         self._last_tick_s = 0.0
-        self._faces_done = 0
         self._desired: tuple[np.ndarray, float] | None = None
         self._face_pivot: np.ndarray | None = None
-        self.tip_rad = 0.0
+        self._face_start_rotation = np.eye(3)
+        self._wanted_tip_rad = 0.0
         gains = flight.mission.controller
         self._controller = BoxController(gains, 3.0, flight.mission.box.mass_kg)
         self._feedforward = 1.0 if gains.tension_feedforward else 0.0
@@ -451,7 +458,7 @@ class BoxRunner(StepRunner):
         profile = TipProfile(math.pi / 2, roll.duration_per_face_s)
         wanted = profile.sample(t)
         tipped = tip_since(self._face_start_rotation, pose.rotation(), roll.heading_rad)
-        self.tip_rad = tipped
+        self._wanted_tip_rad = wanted.angle_rad
         if tipped > BALANCE_RAD + 0.1:
             self._past_balance = True
         moved = (box.position - self._face_start_position)[:2]
@@ -472,13 +479,14 @@ class BoxRunner(StepRunner):
             return Command()
         if self._past_balance and box.tilt_rad < ROLL_REST_TILT_RAD and tipped > 1.2:
             self._face_pivot = None
-            self._faces_done += 1
             if travelled < 0.5 * face_travel:
                 self._retry_or_fail(now_s, estimator, "the box fell back onto its face")
-            elif self._faces_done >= roll.faces:
-                self._finish(now_s, True, f"rolled {self._faces_done} face(s); box at rest")
+                return Command()
+            self.faces_rolled += 1
+            if self.faces_rolled >= roll.faces:
+                self._finish(now_s, True, f"rolled {self.faces_rolled} face(s); box at rest")
             else:
-                self._free(now_s, estimator, f"face {self._faces_done} done; next face")
+                self._free(now_s, estimator, f"face {self.faces_rolled} done; next face")
             return Command()
         if not self._past_balance and t > roll.duration_per_face_s + 3.0:
             self._face_pivot = None
@@ -502,6 +510,13 @@ class BoxRunner(StepRunner):
 
     def desired_box(self) -> tuple[np.ndarray, float] | None:
         return self._desired if self.state is State.ACTION else None
+
+    def face_tip(self, estimator: Estimator) -> tuple[float, float] | None:
+        roll, pose = self.step.roll, estimator.box_pose()
+        if roll is None or self._face_pivot is None or pose is None:
+            return None
+        tipped = tip_since(self._face_start_rotation, pose.rotation(), roll.heading_rad)
+        return tipped, self._wanted_tip_rad
 
 
 def make_runner(step: PlannedStep, flight: Flight) -> StepRunner:

@@ -109,6 +109,14 @@ class TickReport:
     """Estimated cable tension at each quad (N); nan until the thrust is known and on the floor."""
     held: bool = False
     """The operator holds the vehicles in place."""
+    box_tip_rad: float = math.nan
+    """How far the box is tipped (rad): during a roll step the tip about its pivot edges since
+    the step began, continuous across faces (π/2 a face); otherwise its tilt off the nearest
+    face, de-noised (:class:`~groundstation.estimation.SteadyTilt`); nan while unseen."""
+    desired_tip_rad: float = math.nan
+    """The tip the roll's profile wants now (rad, same origin), nan outside a roll's action."""
+    faces_rolled: int = 0
+    """Faces the box has been rolled over since the flight began."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -158,6 +166,7 @@ class Station:
         self._hold_requested = False
         self._switch_requested = False
         self._safety_hold = False
+        self._faces_before = 0  # rolled in the steps already over
 
     # --- control from outside the loop (signal handlers, dashboard) ----------------------
 
@@ -270,11 +279,14 @@ class Station:
                     words = f"landing: step {index + 1} failed"
                     self._emit(Transition(now, index, runner.step.action, ending, words, True))
                     continue
+                self._faces_before += runner.faces_rolled
                 index += 1
                 runner = None
                 if index >= len(self.plan):
                     break
         wall = time.perf_counter() - wall_start
+        if runner is not None:  # an aborted step: its faces count as rolled too
+            self._faces_before += runner.faces_rolled
         if ending is not State.STOPPED:  # an emergency stop has locked them already
             await self._disarm(min(index, len(self.plan) - 1))
         success = outcome is Outcome.COMPLETED
@@ -299,6 +311,11 @@ class Station:
             ]
             deadline = now + DISARM_TIMEOUT_S if deadline is None else deadline
             self._publish_ground(frame, started, statuses, State.DONE, step)
+            # Still the flight (the vehicles were armed): counted like its other ticks.
+            ms = (time.perf_counter() - started) * 1e3
+            tilt = self._tip(None)[0]
+            tip = None if math.isnan(tilt) else tilt
+            self.recorder.add_tick(now, ms, self._missed_since_last_tick(), step, box_tilt=tip)
             if not armed:
                 self._emit(Transition(now, step, action, State.DONE, "landed and disarmed"))
                 return
@@ -421,6 +438,8 @@ class Station:
             None,
             False,
             self._tensions(statuses),
+            box_tip_rad=self._tip(None)[0],
+            faces_rolled=self._faces_before,
         )
         for subscriber in self.tick_subscribers:
             subscriber(report)
@@ -490,6 +509,7 @@ class Station:
             words = f"the switched {switched.action} may fail here: {doubt}"
             self._emit(Transition(now, step.index, step.action, runner.state, words, True))
         self._record_phase(runner, phase_start, now, False)
+        self._faces_before += runner.faces_rolled
         self.plan = (*self.plan[: step.index], switched, *self.plan[step.index + 1 :])
         self.held = self._hold_requested = False
         return self._start(step.index, now)
@@ -543,9 +563,22 @@ class Station:
             not aborting and runner.state in (State.INITIAL_CONTACT, State.ACTION),
             self._tensions(statuses),
             self.held,
+            *self._tip(runner),
+            self._faces_before + runner.faces_rolled,
         )
         for subscriber in self.tick_subscribers:
             subscriber(report)
+
+    def _tip(self, runner: StepRunner | None) -> tuple[float, float]:
+        """The box's reported tip and the wanted one (see :class:`TickReport`): a quarter turn
+        for each face rolled in the flight, plus the face being tipped now, or else the box's
+        de-noised tilt off the face it rests on (the wanted tip: nan)."""
+        faces = self._faces_before + (0 if runner is None else runner.faces_rolled)
+        rolled = faces * math.pi / 2
+        face = None if runner is None else runner.face_tip(self.estimator)
+        if face is None:
+            return rolled + self.estimator.steady_box_tilt_rad, math.nan
+        return rolled + face[0], rolled + face[1]
 
     def _start(self, index: int, now: float) -> tuple[StepRunner, float]:
         runner = make_runner(self.plan[index], self.flight)
@@ -595,11 +628,17 @@ class Station:
         name = f"{runner.step.index + 1}:{runner.step.action}"
         self.recorder.add_phase(name, runner.step.action, start, end, success)
 
+    def _missed_since_last_tick(self) -> bool:
+        missed = self.mocap.missed_frames > self._missed_seen
+        self._missed_seen = self.mocap.missed_frames
+        return missed
+
     def _record_tick(self, frame: MocapFrame, runner: StepRunner, index: int, ms: float) -> None:
         desired = runner.desired_box()
         box = self.estimator.box(frame.time_s)
-        missed = self.mocap.missed_frames > self._missed_seen
-        self._missed_seen = self.mocap.missed_frames
+        missed = self._missed_since_last_tick()
+        reported = self._tip(runner)[0]
+        tip = None if math.isnan(reported) else reported
         if desired is not None and box is not None:
             self.recorder.add_tick(
                 frame.time_s,
@@ -610,8 +649,7 @@ class Station:
                 desired[0],
                 box.yaw_rad,
                 desired[1],
-                box.tilt_rad,
+                tip,
             )
         else:
-            tilt = box.tilt_rad if box is not None else None
-            self.recorder.add_tick(frame.time_s, ms, missed, index, box_tilt=tilt)
+            self.recorder.add_tick(frame.time_s, ms, missed, index, box_tilt=tip)

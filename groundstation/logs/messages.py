@@ -301,10 +301,15 @@ class TelemetryEncoder:
             )
             if not _finite(box):
                 box = box_state = None
+            else:
+                _add_tip(box, report.box_tip_rad)
+                box["faces"] = int(report.faces_rolled)
         if report.desired_box is not None:
             desired = _box_record(stamp, report.desired_box[0], _ZERO, report.desired_box[1], 0.0)
             if not _finite(desired):
                 desired = None
+            else:
+                _add_tip(desired, report.desired_tip_rad)
 
         messages: list[Message] = []
         transforms = self._transforms(stamp, poses, desired)
@@ -539,6 +544,12 @@ def _box_record(
         "yaw": float(yaw_rad),
         "tilt": float(tilt_rad),
     }
+
+
+def _add_tip(record: dict[str, Any], tip_rad: float) -> None:
+    """Put the tip angle into a box record when it is known."""
+    if math.isfinite(tip_rad):
+        record["tip"] = float(tip_rad)
 
 
 def _setpoint(stamp: dict[str, int], setpoint: Setpoint) -> dict[str, Any]:

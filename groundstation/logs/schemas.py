@@ -389,8 +389,19 @@ def _box_state() -> Schema:
             "position": _xyz("Centre of mass x, y, z (m, world)"),
             "velocity": _xyz("Centre-of-mass velocity (m/s, world); zeros on /box/desired"),
             "yaw": _number("Heading of the box's forward axis about world z (rad, continuous)"),
-            "tilt": _number("Rotation away from resting flat on a face (rad, 0 at rest)"),
+            "tilt": _number(
+                "Rotation away from resting flat on the nearest face, raw from mocap (rad, 0 at "
+                "rest, folded into [0, π/4]); on /box/desired always 0"
+            ),
+            "tip": _number(
+                "How far the box is tipped (rad): during a roll step its rotation about the "
+                "pivot edges since the step began, continuous across faces (π/2 a face; on "
+                "/box/desired the tip the profile wants); otherwise the tilt off the nearest "
+                "face, de-noised over 0.5 s. Absent where unknown"
+            ),
+            "faces": _count("Faces the box has been rolled over since the flight began"),
         },
+        optional=("tip", "faces"),
     )
 
 

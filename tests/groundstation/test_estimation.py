@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from groundstation.estimation import BodyTracker, BoxYaw, Estimator, TensionEstimator
+from groundstation.box import tilt_of
+from groundstation.estimation import (
+    BodyTracker,
+    BoxYaw,
+    Estimator,
+    SteadyTilt,
+    TensionEstimator,
+)
 from groundstation.state_machine import tip_since
 from groundstation.types import Pose, vector
 
@@ -83,3 +90,54 @@ def test_tip_since_measures_the_forward_tip(angle: float) -> None:
     axis = np.array([-math.sin(heading), math.cos(heading), 0.0])
     now = Rotation.from_rotvec(axis * angle) * start
     assert tip_since(start.as_matrix(), now.as_matrix(), heading) == pytest.approx(angle)
+
+
+def _noisy_box_poses(tilt_rad: float, count: int, noise_rad: float, seed: int = 0) -> list[Pose]:
+    """A box yawed 0.3 rad and tipped ``tilt_rad`` about its own y axis, seen with mocap
+    attitude noise."""
+    rng = np.random.default_rng(seed)
+    base = Rotation.from_euler("ZY", [0.3, tilt_rad])
+    poses = []
+    for _ in range(count):
+        noisy = Rotation.from_rotvec(rng.normal(0.0, noise_rad, 3)) * base
+        poses.append(Pose(vector((0.0, 0.0, 0.08)), vector(noisy.as_quat(), 4)))
+    return poses
+
+
+def test_steady_tilt_does_not_read_mocap_noise_as_tipping() -> None:
+    noise = math.radians(1.15)  # the simulated mocap's attitude noise
+    steady, raw = SteadyTilt(), []
+    readings = []
+    for pose in _noisy_box_poses(0.0, 2400, noise):
+        steady.update(pose)
+        raw.append(tilt_of(tuple(pose.quaternion_xyzw)))
+        readings.append(steady.tilt_rad)
+    assert all(math.isnan(r) for r in readings[:59])  # unknown until its window is full
+    assert max(raw) > math.radians(3.0)  # the raw tilt's largest reading: noise
+    assert np.nanmax(readings) < math.radians(0.7)
+
+
+@pytest.mark.parametrize("tilt_deg", [5.0, 20.0, 40.0, 60.0])
+def test_steady_tilt_follows_a_real_tilt(tilt_deg: float) -> None:
+    steady = SteadyTilt()
+    for pose in _noisy_box_poses(math.radians(tilt_deg), 120, math.radians(1.15), seed=3):
+        steady.update(pose)
+    # Past 45° the nearest face is another one: the tilt is measured off that face.
+    expected = tilt_deg if tilt_deg <= 45.0 else 90.0 - tilt_deg
+    assert math.degrees(steady.tilt_rad) == pytest.approx(expected, abs=0.5)
+
+
+def test_steady_tilt_waits_for_a_moving_box_to_come_to_rest() -> None:
+    steady = SteadyTilt()
+    poses = _noisy_box_poses(0.0, 120, math.radians(1.15), seed=5)
+    for angle in np.linspace(0.0, 0.4, 30):  # tipping 0.4 rad in a quarter second
+        poses += _noisy_box_poses(float(angle), 1, math.radians(1.15), seed=6)
+    rest = _noisy_box_poses(0.4, 90, math.radians(1.15), seed=7)
+    readings = []
+    for pose in [*poses, *rest]:
+        steady.update(pose)
+        readings.append(steady.tilt_rad)
+    moving = readings[120:150]
+    assert all(math.isnan(r) or r < math.radians(1.0) for r in moving[:3])
+    assert all(math.isnan(r) for r in moving[10:])  # no mean of a moving box
+    assert math.degrees(readings[-1]) == pytest.approx(math.degrees(0.4), abs=0.5)
