@@ -111,7 +111,7 @@ class FlightRecorder:
         self,
         time_s: float,
         compute_ms: float,
-        missed: bool,
+        missed_frames: int,
         phase_index: int,
         box_position: Sequence[float] | np.ndarray | None = None,
         box_desired: Sequence[float] | np.ndarray | None = None,
@@ -124,7 +124,8 @@ class FlightRecorder:
         Args:
             time_s: flight time of the tick (s), non-decreasing from tick to tick.
             compute_ms: time the station spent computing this tick (ms).
-            missed: whether the tick missed its deadline (a missed frame).
+            missed_frames: mocap frames missed since the previous tick (their tick could not
+                run before the next frame was due).
             phase_index: index of the mission phase the tick belongs to.
             box_position: estimated box centre of mass, world frame, shape (3,) (m); ``None``
                 when the box is not tracked.
@@ -137,8 +138,7 @@ class FlightRecorder:
         self._times_s.append(float(time_s))
         self._compute_ms.append(float(compute_ms))
         self._phase_indices.append(int(phase_index))
-        if missed:
-            self._missed_ticks += 1
+        self._missed_ticks += missed_frames
         if box_position is not None and box_desired is not None:
             actual_x, actual_y, actual_z = box_position
             desired_x, desired_y, desired_z = box_desired
@@ -185,7 +185,7 @@ class FlightRecorder:
 
     @property
     def missed_ticks(self) -> int:
-        """Number of ticks that missed their deadline."""
+        """Mocap frames missed over the flight (the ``missed_ticks`` of the metrics)."""
         return self._missed_ticks
 
     @property

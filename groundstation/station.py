@@ -117,6 +117,12 @@ class TickReport:
     """The tip the roll's profile wants now (rad, same origin), nan outside a roll's action."""
     faces_rolled: int = 0
     """Faces the box has been rolled over since the flight began."""
+    missed_frames: int = 0
+    """Mocap frames missed since the previous tick: frames whose tick could not run before
+    the next frame was due (late, or skipped by a real mocap source)."""
+    flight_start_s: float | None = None
+    """When the flight began (the vehicles armed), on the frames' clock; None on the ground
+    before. Times for people (phases, the dashboard, logs, reports) count from here."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -167,6 +173,8 @@ class Station:
         self._switch_requested = False
         self._safety_hold = False
         self._faces_before = 0  # rolled in the steps already over
+        self.flight_start_s: float | None = None
+        """When the flight began (armed), on the frames' clock — read-only outside."""
 
     # --- control from outside the loop (signal handlers, dashboard) ----------------------
 
@@ -216,6 +224,9 @@ class Station:
             frame = await self.mocap.next_frame()
             started = time.perf_counter()
             now = frame.time_s
+            missed = self._missed_since_last_tick()
+            if self.flight_start_s is None:
+                self.flight_start_s = now
             statuses = self.fleet.status()
             thrusts = {name: status.thrust_n for name, status in statuses.items()}
             self.estimator.update(now, frame.poses, thrusts)
@@ -262,8 +273,8 @@ class Station:
             sent = self._execute(command)
             self.fleet.forward_mocap(frame)
             compute_ms = (time.perf_counter() - started) * 1e3
-            self._record_tick(frame, runner, index, compute_ms)
-            self._publish(frame, runner, sent, statuses, compute_ms, ending)
+            self._record_tick(frame, runner, index, compute_ms, missed)
+            self._publish(frame, runner, sent, statuses, compute_ms, ending, missed)
             if abort_until is not None:
                 if now >= abort_until:
                     break
@@ -300,7 +311,7 @@ class Station:
         action = self.plan[step].action
         deadline: float | None = None
         while True:
-            frame, started, statuses = await self._ground_frame()
+            frame, started, statuses, missed = await self._ground_frame()
             now = frame.time_s
             if self._estop:
                 self.fleet.emergency_stop()
@@ -310,12 +321,12 @@ class Station:
                 if status.armed and status.link is LinkState.CONNECTED
             ]
             deadline = now + DISARM_TIMEOUT_S if deadline is None else deadline
-            self._publish_ground(frame, started, statuses, State.DONE, step)
+            self._publish_ground(frame, started, statuses, State.DONE, missed, step)
             # Still the flight (the vehicles were armed): counted like its other ticks.
             ms = (time.perf_counter() - started) * 1e3
             tilt = self._tip(None)[0]
             tip = None if math.isnan(tilt) else tilt
-            self.recorder.add_tick(now, ms, self._missed_since_last_tick(), step, box_tilt=tip)
+            self.recorder.add_tick(self._flight_time(now), ms, missed, step, box_tilt=tip)
             if not armed:
                 self._emit(Transition(now, step, action, State.DONE, "landed and disarmed"))
                 return
@@ -348,7 +359,7 @@ class Station:
         """
         first = self.plan[0]
         while True:
-            frame, started, statuses = await self._ground_frame()
+            frame, started, statuses, missed = await self._ground_frame()
             now = frame.time_s
             if self._estop:
                 self.fleet.emergency_stop()  # nothing should be armed; cut anyway
@@ -369,7 +380,7 @@ class Station:
                 else:
                     self.waiting = False
                     return True
-            self._publish_ground(frame, started, statuses, State.WAITING)
+            self._publish_ground(frame, started, statuses, State.WAITING, missed)
 
     async def _settle_estimators(self) -> tuple[Outcome, str] | None:
         """Reset the onboard estimators and tick on the ground until they settle on the mocap.
@@ -380,7 +391,7 @@ class Station:
         self.fleet.reset_estimators()
         deadline: float | None = None
         while unsettled := [n for n, s in self.fleet.status().items() if not s.estimator_ready]:
-            frame, started, statuses = await self._ground_frame()
+            frame, started, statuses, missed = await self._ground_frame()
             now = frame.time_s
             if deadline is None:
                 deadline = now + ESTIMATOR_SETTLE_TIMEOUT_S
@@ -402,19 +413,21 @@ class Station:
                     f"mocap within {ESTIMATOR_SETTLE_TIMEOUT_S:.0f} s: check that mocap tracks "
                     "it under the name in the mission and that its poses reach it"
                 )
-            self._publish_ground(frame, started, statuses, State.PREFLIGHT)
+            self._publish_ground(frame, started, statuses, State.PREFLIGHT, missed)
         return None
 
-    async def _ground_frame(self) -> tuple[MocapFrame, float, dict[str, VehicleStatus]]:
-        """The next frame on the ground, estimated and forwarded: frame, start time, statuses."""
+    async def _ground_frame(self) -> tuple[MocapFrame, float, dict[str, VehicleStatus], int]:
+        """The next frame on the ground, estimated and forwarded: frame, start time, statuses
+        and the frames missed since the previous tick."""
         frame = await self.mocap.next_frame()
         started = time.perf_counter()
+        missed = self._missed_since_last_tick()
         statuses = self.fleet.status()
         thrusts = {name: status.thrust_n for name, status in statuses.items()}
         self.estimator.update(frame.time_s, frame.poses, thrusts)
         self.fleet.forward_mocap(frame)  # onboard estimators converge before take-off
         self._hold_requested = self._switch_requested = False  # nothing to hold or switch
-        return frame, started, statuses
+        return frame, started, statuses, missed
 
     def _publish_ground(
         self,
@@ -422,6 +435,7 @@ class Station:
         started: float,
         statuses: dict[str, VehicleStatus],
         state: State,
+        missed: int,
         step: int = 0,
     ) -> None:
         """Publish a tick on the ground (nothing sent) to the subscribers."""
@@ -440,6 +454,8 @@ class Station:
             self._tensions(statuses),
             box_tip_rad=self._tip(None)[0],
             faces_rolled=self._faces_before,
+            missed_frames=missed,
+            flight_start_s=self.flight_start_s,
         )
         for subscriber in self.tick_subscribers:
             subscriber(report)
@@ -546,6 +562,7 @@ class Station:
         statuses: dict[str, VehicleStatus],
         compute_ms: float,
         ending: State | None,
+        missed: int,
     ) -> None:
         """Publish a flying tick; once aborting, its state is ``ending`` and no reference."""
         aborting = ending is not None
@@ -565,6 +582,8 @@ class Station:
             self.held,
             *self._tip(runner),
             self._faces_before + runner.faces_rolled,
+            missed,
+            self.flight_start_s,
         )
         for subscriber in self.tick_subscribers:
             subscriber(report)
@@ -624,24 +643,32 @@ class Station:
         for subscriber in self.transition_subscribers:
             subscriber(transition)
 
+    def _flight_time(self, time_s: float) -> float:
+        """``time_s`` (the frames' clock) as time since the flight began (s)."""
+        return time_s - (time_s if self.flight_start_s is None else self.flight_start_s)
+
     def _record_phase(self, runner: StepRunner, start: float, end: float, success: bool) -> None:
         name = f"{runner.step.index + 1}:{runner.step.action}"
+        start, end = self._flight_time(start), self._flight_time(end)
         self.recorder.add_phase(name, runner.step.action, start, end, success)
 
-    def _missed_since_last_tick(self) -> bool:
-        missed = self.mocap.missed_frames > self._missed_seen
+    def _missed_since_last_tick(self) -> int:
+        """Frames the mocap source counted as missed since this was last asked."""
+        missed = self.mocap.missed_frames - self._missed_seen
         self._missed_seen = self.mocap.missed_frames
         return missed
 
-    def _record_tick(self, frame: MocapFrame, runner: StepRunner, index: int, ms: float) -> None:
+    def _record_tick(
+        self, frame: MocapFrame, runner: StepRunner, index: int, ms: float, missed: int
+    ) -> None:
         desired = runner.desired_box()
         box = self.estimator.box(frame.time_s)
-        missed = self._missed_since_last_tick()
+        flight_time_s = self._flight_time(frame.time_s)
         reported = self._tip(runner)[0]
         tip = None if math.isnan(reported) else reported
         if desired is not None and box is not None:
             self.recorder.add_tick(
-                frame.time_s,
+                flight_time_s,
                 ms,
                 missed,
                 index,
@@ -652,4 +679,4 @@ class Station:
                 tip,
             )
         else:
-            self.recorder.add_tick(frame.time_s, ms, missed, index, box_tilt=tip)
+            self.recorder.add_tick(flight_time_s, ms, missed, index, box_tilt=tip)

@@ -15,6 +15,13 @@ What a log cannot say is taken from that metadata when it is there:
 * ``success`` is the flight loop's verdict: the recorded value, or ``False`` for a log without
   it (the flight did not finish cleanly).
 
+Only the flight counts: ticks and phase changes from the flight's start
+(:attr:`~groundstation.logs.reader.FlightLog.flight_start_s`, the arming) on, with times
+from it, as the station records them; the wait on the ground before is left out. A tick's
+``missed`` is the number of frames missed since the previous tick (a boolean in older logs),
+and the box's tip angle is its ``tip`` (absent while unknown; ``tilt`` in logs older than the
+``tip`` and ``faces`` fields).
+
 A step's phase begins at its first ``/station/phase`` message and ends at its ``done`` message,
 at an ``aborting: ...`` message (unsuccessful), or, if neither came (a log cut short), at the
 last message read (unsuccessful). A step that ended ``done`` succeeded if a later step began —
@@ -80,26 +87,30 @@ def metrics_from_log(log: FlightLog) -> FlightMetrics:
     success = recorded.get("success") is True
     recorder = FlightRecorder()
     steps: list[_Step] = []
-    last_s = log.start_s
-    for time_s, group in _by_time(log.messages((_PHASE, _TICK, _BOX, _DESIRED))):
-        last_s = time_s
+    origin_s = log.flight_start_s
+    last_s = 0.0
+    messages = log.messages((_PHASE, _TICK, _BOX, _DESIRED), start_s=origin_s)
+    for log_time_s, group in _by_time(messages):
+        time_s = last_s = log_time_s - origin_s
         for change in group.get(_PHASE, ()):
-            _track_step(log, steps, change)
+            _track_step(log, steps, change, origin_s)
         if _TICK not in group:
             continue
         tick = group[_TICK][-1]
+        if tick.data.get("in_flight", True) is not True:
+            continue
         box = group[_BOX][-1].data if _BOX in group else {}
         desired = group[_DESIRED][-1].data if _DESIRED in group else {}
         recorder.add_tick(
             time_s,
             _required_number(log, tick, "compute_ms"),
-            bool(tick.data.get("missed", False)),
+            _missed(tick.data.get("missed")),
             steps[-1].step if steps else 0,
             box_position=_vector(box.get("position")),
             box_desired=_vector(desired.get("position")),
             box_yaw=_number(box.get("yaw")),
             box_yaw_desired=_number(desired.get("yaw")),
-            box_tilt=_number(box.get("tilt")),
+            box_tilt=_number(box.get("tip") if "faces" in box else box.get("tilt")),
         )
     for phase in _phases(steps, last_s, success):
         recorder.add_phase(phase.name, phase.action, phase.start_s, phase.end_s, phase.success)
@@ -152,15 +163,17 @@ def _by_time(
         yield time_s, group
 
 
-def _track_step(log: FlightLog, steps: list[_Step], change: LoggedMessage) -> None:
-    """Apply one ``/station/phase`` message to the steps seen so far (``steps`` is updated)."""
+def _track_step(log: FlightLog, steps: list[_Step], change: LoggedMessage, origin_s: float) -> None:
+    """Apply one ``/station/phase`` message to the steps seen so far (``steps`` is updated);
+    times from ``origin_s`` (s)."""
     data = change.data
+    time_s = change.time_s - origin_s
     try:
         step, state, reason = int(data["step"]), str(data["state"]), str(data["reason"])
         if not steps or steps[-1].step != step:
             if steps and steps[-1].end_s is None:
-                steps[-1] = dataclasses.replace(steps[-1], end_s=change.time_s)
-            steps.append(_Step(step, str(data["name"]), str(data["action"]), change.time_s))
+                steps[-1] = dataclasses.replace(steps[-1], end_s=time_s)
+            steps.append(_Step(step, str(data["name"]), str(data["action"]), time_s))
     except (KeyError, TypeError, ValueError):
         raise LogReadError(
             f"{log.path}: {_PHASE} at {change.time_s:.6f} s: "
@@ -169,9 +182,9 @@ def _track_step(log: FlightLog, steps: list[_Step], change: LoggedMessage) -> No
     if steps[-1].end_s is not None:
         return
     if reason.startswith(_ABORTING):
-        steps[-1] = dataclasses.replace(steps[-1], end_s=change.time_s)
+        steps[-1] = dataclasses.replace(steps[-1], end_s=time_s)
     elif state == "done":
-        steps[-1] = dataclasses.replace(steps[-1], end_s=change.time_s, done=True)
+        steps[-1] = dataclasses.replace(steps[-1], end_s=time_s, done=True)
 
 
 def _phases(steps: list[_Step], last_s: float, success: bool) -> Iterator[PhaseRecord]:
@@ -180,6 +193,13 @@ def _phases(steps: list[_Step], last_s: float, success: bool) -> Iterator[PhaseR
         succeeded = step.done and (index + 1 < len(steps) or success)
         end_s = last_s if step.end_s is None else step.end_s
         yield PhaseRecord(step.name, step.action, step.start_s, end_s, succeeded)
+
+
+def _missed(value: object) -> int:
+    """A tick's missed frames: a count, or (older logs) a boolean; 0 when absent."""
+    if isinstance(value, bool):
+        return int(value)
+    return value if isinstance(value, int) and value > 0 else 0
 
 
 def _number(value: object) -> float | None:

@@ -7,6 +7,11 @@ scanned record by record as :mod:`groundstation.logs.recover` does (nothing is w
 result says that the file is crashed and how it ends. :func:`format_info` renders either for a
 terminal.
 
+Times and rates are the flight's: from its start (the first ``/station/tick`` in flight, the
+arming) to the last message. The wait on the ground before it (for Start, for the pre-flight
+checks) is in the log and said as such, but dilutes no rate; transitions before the start
+have negative times.
+
 Message payloads are JSON and decoded here directly, so this module depends on no other part of
 the station.
 """
@@ -32,6 +37,9 @@ PHASE_TOPIC = "/station/phase"
 LOG_TOPIC = "/log"
 """Log lines, ``foxglove.Log``: ``{timestamp, level, message, name, file, line}``."""
 
+TICK_TOPIC = "/station/tick"
+"""One per station tick: ``{timestamp, compute_ms, frame_age_ms, missed, in_flight}``."""
+
 _TRANSITION_TOPICS = (PHASE_TOPIC, LOG_TOPIC)
 
 _LEVELS = {0: "UNKNOWN", 1: "DEBUG", 2: "INFO", 3: "WARNING", 4: "ERROR", 5: "FATAL"}
@@ -46,7 +54,7 @@ class ChannelInfo:
         topic: the channel's topic.
         schema: name of its schema (``""`` if it has none).
         messages: messages on it.
-        rate_hz: messages over the log's duration (Hz); 0 if the log lasts no time.
+        rate_hz: messages in flight over the flight's duration (Hz); 0 if it lasts no time.
     """
 
     topic: str
@@ -75,7 +83,7 @@ class TransitionInfo:
     """A state transition or a log line.
 
     Attributes:
-        time_s: log time after the log's first message (s).
+        time_s: time after the flight's start (s; negative on the ground before it).
         topic: ``/station/phase`` or ``/log``.
         text: one line for people.
     """
@@ -97,6 +105,8 @@ class LogInfo:
         library: the writer named in the file's header.
         start_ns: log time of the first message (ns); 0 without messages.
         end_ns: log time of the last message (ns); 0 without messages.
+        flight_start_ns: log time the flight began (ns): its first tick in flight; the end
+            for a log with none, the first message for one older than that field.
         messages: messages in the file.
         channels: its channels, by topic.
         metadata: its metadata records, name → ``{key: value}``.
@@ -112,6 +122,7 @@ class LogInfo:
     library: str
     start_ns: int
     end_ns: int
+    flight_start_ns: int
     messages: int
     channels: tuple[ChannelInfo, ...]
     metadata: Mapping[str, Mapping[str, str]]
@@ -126,8 +137,13 @@ class LogInfo:
 
     @property
     def duration_s(self) -> float:
-        """Time from the first to the last message (s)."""
-        return (self.end_ns - self.start_ns) / 1e9
+        """The flight's duration: from its start to the last message (s)."""
+        return (self.end_ns - self.flight_start_ns) / 1e9
+
+    @property
+    def waited_s(self) -> float:
+        """Time logged on the ground before the flight's start (s)."""
+        return (self.flight_start_ns - self.start_ns) / 1e9
 
 
 @dataclass(frozen=True, slots=True)
@@ -137,9 +153,12 @@ class _Contents:
     library: str
     start_ns: int
     end_ns: int
+    flight_start_ns: int
     schemas: Mapping[int, Schema]
     channels: Mapping[int, Channel]
     counts: Mapping[int, int]
+    ground_counts: Mapping[int, int]
+    """Messages per channel before the flight's start."""
     metadata: Mapping[str, Mapping[str, str]]
     attachments: tuple[AttachmentInfo, ...]
     transitions: tuple[tuple[int, str, bytes], ...]
@@ -160,7 +179,12 @@ def log_info(path: str | os.PathLike[str]) -> LogInfo:
     """
     scan = RecordScan(path)  # checks that it exists and is MCAP
     contents = _read_indexed(scan.path) or _read_scanned(scan)
-    duration_s = (contents.end_ns - contents.start_ns) / 1e9
+    duration_s = (contents.end_ns - contents.flight_start_ns) / 1e9
+
+    def rate_hz(channel: Channel) -> float:
+        in_flight = contents.counts.get(channel.id, 0) - contents.ground_counts.get(channel.id, 0)
+        return in_flight / duration_s if duration_s > 0 else 0.0
+
     channels = sorted(
         (
             ChannelInfo(
@@ -169,7 +193,7 @@ def log_info(path: str | os.PathLike[str]) -> LogInfo:
                 if channel.schema_id in contents.schemas
                 else "",
                 messages=contents.counts.get(channel.id, 0),
-                rate_hz=contents.counts.get(channel.id, 0) / duration_s if duration_s > 0 else 0.0,
+                rate_hz=rate_hz(channel),
             )
             for channel in contents.channels.values()
         ),
@@ -182,13 +206,14 @@ def log_info(path: str | os.PathLike[str]) -> LogInfo:
         library=contents.library,
         start_ns=contents.start_ns,
         end_ns=contents.end_ns,
+        flight_start_ns=contents.flight_start_ns,
         messages=sum(contents.counts.values()),
         channels=tuple(channels),
         metadata=contents.metadata,
         attachments=contents.attachments,
         metrics=_metrics(contents.metadata),
         transitions=tuple(
-            TransitionInfo((t - contents.start_ns) / 1e9, topic, _describe(topic, data))
+            TransitionInfo((t - contents.flight_start_ns) / 1e9, topic, _describe(topic, data))
             for t, topic, data in sorted(contents.transitions, key=lambda m: m[0])
         ),
     )
@@ -221,13 +246,21 @@ def _read_indexed(path: Path) -> _Contents | None:
             if wanted
             else ()
         )
+        ground = _GroundCounter()
+        for _, channel, message in reader.iter_messages(log_time_order=True):
+            if not ground.add(channel, message):
+                break
         return _Contents(
             library=reader.get_header().library,
             start_ns=statistics.message_start_time,
             end_ns=statistics.message_end_time,
+            flight_start_ns=ground.flight_start_ns(
+                statistics.message_start_time, statistics.message_end_time
+            ),
             schemas=dict(summary.schemas),
             channels=dict(summary.channels),
             counts=dict(statistics.channel_message_counts),
+            ground_counts=ground.ground_counts,
             metadata={record.name: dict(record.metadata) for record in reader.iter_metadata()},
             attachments=tuple(
                 AttachmentInfo(index.name, index.media_type, index.data_size)
@@ -235,6 +268,59 @@ def _read_indexed(path: Path) -> _Contents | None:
             ),
             transitions=transitions,
         )
+
+
+class _GroundCounter:
+    """Finds the flight's start in messages read in time order, counting those before it."""
+
+    def __init__(self) -> None:
+        self.counts: dict[int, int] = {}
+        self._found: int | None = None
+        self._ticks_seen = False
+        self._instant_ns: int | None = None
+        self._instant: dict[int, int] = {}  # messages counted at the latest log time
+
+    @property
+    def ground_counts(self) -> dict[int, int]:
+        """Messages per channel before the flight's start (none in a log older than it)."""
+        return self.counts if self._ticks_seen else {}
+
+    def flight_start_ns(self, start_ns: int, end_ns: int) -> int:
+        """The first tick in flight; for a log of ``start_ns`` … ``end_ns`` without one, its
+        end, or its start if it is older than the ``in_flight`` field (no ticks say it)."""
+        if self._found is not None:
+            return self._found
+        return end_ns if self._ticks_seen else start_ns
+
+    def add(self, channel: Channel | None, message: Message) -> bool:
+        """Count one message; False once the flight's start is found (no more needed).
+
+        The messages of the start's own instant (its tick's /tf, /box/state, …) are the
+        flight's, whichever order they were written in.
+        """
+        if self._found is not None:
+            return False
+        if channel is not None and channel.topic == TICK_TOPIC:
+            self._ticks_seen = True
+            if _in_flight(message.data):
+                self._found = message.log_time
+                for channel_id, count in self._instant.items():
+                    self.counts[channel_id] -= count
+                return False
+        if message.log_time != self._instant_ns:
+            self._instant_ns, self._instant = message.log_time, {}
+        self._instant[message.channel_id] = self._instant.get(message.channel_id, 0) + 1
+        self.counts[message.channel_id] = self.counts.get(message.channel_id, 0) + 1
+        return True
+
+
+def _in_flight(data: bytes) -> bool:
+    """Whether a ``/station/tick`` payload is the flight's (a tick without the field is)."""
+    try:
+        payload = json.loads(data)
+    except ValueError:
+        return False
+    return isinstance(payload, dict) and payload.get("in_flight", True) is True
 
 
 def _read_scanned(scan: RecordScan) -> _Contents:
@@ -247,12 +333,14 @@ def _read_scanned(scan: RecordScan) -> _Contents:
     metadata: dict[str, dict[str, str]] = {}
     attachments: list[AttachmentInfo] = []
     transitions: list[tuple[int, str, bytes]] = []
+    ground = _GroundCounter()
     for record in scan:
         if isinstance(record, Message):
             start_ns = min(start_ns, record.log_time) if counts else record.log_time
             end_ns = max(end_ns, record.log_time)
             counts[record.channel_id] = counts.get(record.channel_id, 0) + 1
             channel = channels.get(record.channel_id)
+            ground.add(channel, record)
             if channel is not None and channel.topic in _TRANSITION_TOPICS:
                 transitions.append((record.log_time, channel.topic, record.data))
         elif isinstance(record, Schema):
@@ -269,9 +357,11 @@ def _read_scanned(scan: RecordScan) -> _Contents:
         library=library,
         start_ns=start_ns,
         end_ns=end_ns,
+        flight_start_ns=ground.flight_start_ns(start_ns, end_ns),
         schemas=schemas,
         channels=channels,
         counts=counts,
+        ground_counts=ground.ground_counts,
         metadata=metadata,
         attachments=tuple(attachments),
         transitions=tuple(transitions),
@@ -309,9 +399,14 @@ def _describe(topic: str, data: bytes) -> str:
 def format_info(info: LogInfo) -> str:
     """Render :func:`log_info`'s result for a terminal (several lines, no trailing newline)."""
     lines = [
-        f"{info.path}: {info.duration_s:.1f} s, {info.messages} messages on "
+        f"{info.path}: {info.duration_s:.1f} s of flight, {info.messages} messages on "
         f"{len(info.channels)} channels, {info.size_bytes} bytes",
     ]
+    if info.waited_s > 0:
+        lines.append(
+            f"before the flight: {info.waited_s:.1f} s on the ground (waiting for Start, "
+            "pre-flight checks), logged but not counted; times are from the flight's start"
+        )
     if info.crashed:
         lines.append(
             f"CRASHED: no summary (its writer never finished it; the file ends with: "

@@ -260,7 +260,6 @@ class TelemetryEncoder:
         self._static = [_floor_entity(mission)] + ([] if path is None else [path])
         self._ticks = 0
         self._static_sent_ns: int | None = None
-        self._frame_index: int | None = None
         self._last_state: tuple[int, str] | None = None
 
     # --- ticks ---------------------------------------------------------------------------
@@ -398,13 +397,12 @@ class TelemetryEncoder:
 
     def _tick_message(self, stamp: dict[str, int], report: TickReport) -> dict[str, Any] | None:
         frame = report.frame
-        missed = self._frame_index is not None and frame.index > self._frame_index + 1
-        self._frame_index = frame.index
         tick = {
             "timestamp": stamp,
             "compute_ms": float(report.compute_ms),
             "frame_age_ms": float(frame.received_s - frame.time_s) * 1e3,
-            "missed": missed,
+            "missed": int(report.missed_frames),
+            "in_flight": report.flight_start_s is not None,
         }
         return tick if _finite(tick) else None
 

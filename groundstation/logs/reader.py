@@ -123,6 +123,7 @@ class FlightLog:
         chunks = self._summary.chunk_indexes
         self._start_ns = min((chunk.message_start_time for chunk in chunks), default=0)
         self._end_ns = max((chunk.message_end_time for chunk in chunks), default=0)
+        self._flight_start_s: float | None = None
 
     def _open_index(self) -> tuple[SeekingReader, Summary]:
         """The file's reader and summary, or a :class:`LogReadError` saying why there are none."""
@@ -161,6 +162,24 @@ class FlightLog:
     def start_s(self) -> float:
         """Log time of the first message (s); 0 for a log without messages."""
         return self._start_ns / _NS_PER_S
+
+    @property
+    def flight_start_s(self) -> float:
+        """Log time the flight began (s): its first ``/station/tick`` in flight (the arming).
+
+        Before it the station waited on the ground (for Start, for the pre-flight checks);
+        those messages stay in the log but no figure counts them. A log without ticks in
+        flight starts its flight at its end; one older than the ``in_flight`` field, at its
+        first message.
+        """
+        if self._flight_start_s is None:
+            start = None
+            for message in self.messages(("/station/tick",)):
+                if message.data.get("in_flight", True) is True:
+                    start = message.time_s
+                    break
+            self._flight_start_s = self.end_s if start is None else start
+        return self._flight_start_s
 
     @property
     def end_s(self) -> float:

@@ -492,7 +492,14 @@ def _tick() -> Schema:
             "timestamp": _time("Mocap frame time, equal to the log time"),
             "compute_ms": _number("Time the tick took to compute (ms)"),
             "frame_age_ms": _number("Age of the mocap frame when the station received it (ms)"),
-            "missed": _boolean("Mocap frames were skipped since the previous tick"),
+            "missed": _count(
+                "Mocap frames missed since the previous tick: frames whose tick could not run "
+                "before the next frame was due (older logs: a boolean)"
+            ),
+            "in_flight": _boolean(
+                "The tick is the flight's: from the arming on; false on the ground before the "
+                "start (waiting for Start, pre-flight checks)"
+            ),
         },
     )
 

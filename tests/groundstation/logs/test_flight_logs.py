@@ -1,4 +1,5 @@
-"""Logs of real flights: every shipped mission, recorded by the station, renders a report."""
+"""Logs of real flights: every shipped mission, recorded by the station, renders a report whose
+figures are the station's own, and a wait on the ground before the start dilutes none."""
 
 from __future__ import annotations
 
@@ -11,25 +12,35 @@ from mcap.reader import make_reader
 
 from drivers.sim import SimBackend
 from groundstation.flight import open_log
+from groundstation.logs.info import format_info, log_info
 from groundstation.logs.reader import FlightLog
 from groundstation.logs.report import write_report
 from groundstation.mission import load_mission
-from groundstation.station import Station
+from groundstation.station import FlightResult, Station, TickReport
 
 pytestmark = pytest.mark.slow
 
 MISSIONS = Path(__file__).resolve().parents[3] / "missions"
 
 
-@pytest.mark.parametrize("name", ["hover", "drag_semicircle", "roll", "drag_then_roll"])
-def test_each_shipped_mission_logs_and_reports(name: str, tmp_path: Path) -> None:
+def fly_logged(name: str, tmp_path: Path, start_after_s: float | None = None):
+    """Fly a shipped mission in the simulated lab with its log; waits ``start_after_s`` on
+    the ground for the start when given. Returns the result and the log's path."""
     mission_file = MISSIONS / f"{name}.yaml"
     mission = load_mission(mission_file).mission
     backend = SimBackend(mission, seed=3, speed=None)
     log_path = tmp_path / f"{name}.mcap"
     try:
-        station = Station(mission, backend.fleet, backend.mocap)
+        station = Station(
+            mission, backend.fleet, backend.mocap, wait_for_start=start_after_s is not None
+        )
+
+        def start(report: TickReport) -> None:
+            if start_after_s is not None and report.frame.time_s >= start_after_s:
+                station.request_start()
+
         sink = open_log(log_path, mission, station.plan, mission_file)
+        station.tick_subscribers.append(start)
         station.tick_subscribers.append(sink.on_tick)
         station.transition_subscribers.append(sink.on_transition)
         result = asyncio.run(station.run())
@@ -37,6 +48,32 @@ def test_each_shipped_mission_logs_and_reports(name: str, tmp_path: Path) -> Non
         backend.close()
     stats = sink.close(result.metrics)
     assert stats.dropped == stats.rejected == sink.dropped == 0
+    return result, log_path
+
+
+def assert_one_truth(result: FlightResult, log_path: Path, report: dict) -> None:
+    """The summary's figures (the station's metrics), the report's recomputed from the log and
+    what `log info` says agree on ticks, missed frames, duration, phases and the tip."""
+    station = result.metrics.to_json_dict()
+    for key in ("ticks", "missed_ticks", "success"):
+        assert report[key] == station[key], key
+    for key in ("duration_s", "box_tilt_max_rad", "box_position_error_rms_m"):
+        assert report[key] == pytest.approx(station[key], abs=1e-6), key
+    assert [p["name"] for p in report["phases"]] == [p["name"] for p in station["phases"]]
+    for ours, theirs in zip(report["phases"], station["phases"], strict=True):
+        assert ours["start_s"] == pytest.approx(theirs["start_s"], abs=1e-6)
+        assert ours["end_s"] == pytest.approx(theirs["end_s"], abs=1e-6)
+    info = log_info(log_path)
+    assert info.duration_s == pytest.approx(station["duration_s"], abs=1e-6)
+    with FlightLog(log_path) as log:
+        in_flight = [m for m in log.messages(["/station/tick"]) if m.data["in_flight"]]
+        assert len(in_flight) == station["ticks"]
+        assert sum(m.data["missed"] for m in in_flight) == station["missed_ticks"]
+
+
+@pytest.mark.parametrize("name", ["hover", "drag_semicircle", "roll", "drag_then_roll"])
+def test_each_shipped_mission_logs_and_reports(name: str, tmp_path: Path) -> None:
+    result, log_path = fly_logged(name, tmp_path)
     with log_path.open("rb") as stream:
         reader = make_reader(stream)
         summary = reader.get_summary()
@@ -46,9 +83,29 @@ def test_each_shipped_mission_logs_and_reports(name: str, tmp_path: Path) -> Non
     assert {"/tf", "/scene", "/log", "/cf1/state", "/station/tick", "/station/phase"} <= topics
     assert json.loads(stored["metrics"]["json"])["success"] is True
     assert stored["flight"]["mission"] == name and attachments == ["mission.yaml"]
-    with FlightLog(log_path) as log:
-        ticks = sum(1 for _ in log.messages(topics=["/station/tick"]))
-    assert ticks == result.metrics.ticks
     written = write_report(log_path, tmp_path / "report")
     assert {p.name for p in written} >= {"positions.png", "xy_path.png", "metrics.json"}
     assert all(p.stat().st_size > 1000 for p in written)
+    assert_one_truth(result, log_path, json.loads((tmp_path / "report/metrics.json").read_text()))
+
+
+def test_a_wait_for_start_is_logged_but_counts_in_no_figure(tmp_path: Path) -> None:
+    wait_s = 3.0
+    result, log_path = fly_logged("hover", tmp_path, start_after_s=wait_s)
+    phases = result.metrics.phases
+    assert phases[0].start_s == 0.0  # the flight's own clock: from the start
+    report = json.loads(write_report(log_path, tmp_path / "report")[-1].read_text())
+    assert_one_truth(result, log_path, report)
+    info = log_info(log_path)
+    assert info.waited_s == pytest.approx(wait_s, abs=0.02)
+    assert info.duration_s == pytest.approx(result.metrics.duration_s, abs=1e-6)
+    take_off = next(t for t in info.transitions if "taking_off" in t.text)
+    assert take_off.time_s == pytest.approx(0.0, abs=1e-6)
+    # The quads' setpoints stream at the tick rate in flight: not diluted by the wait.
+    rates = {c.topic: c.rate_hz for c in info.channels}
+    setpoints = rates["/cf1/setpoint"]
+    assert 60.0 < setpoints <= 120.0
+    text = format_info(info)
+    assert f"{info.duration_s:.1f} s of flight" in text and "before the flight: 3.0 s" in text
+    with FlightLog(log_path) as log:
+        assert log.flight_start_s - log.start_s == pytest.approx(wait_s, abs=0.02)

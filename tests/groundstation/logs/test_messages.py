@@ -8,6 +8,7 @@ of the drag), then a stop request and the landing.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import functools
 import json
 import math
@@ -385,7 +386,7 @@ def test_box_state_and_quad_messages(validators: Validators) -> None:
     (tick,) = _by_topic(messages, "/station/tick")
     assert tick["compute_ms"] == 0.3
     assert tick["frame_age_ms"] == pytest.approx(4.0)
-    assert tick["missed"] is False
+    assert tick["missed"] == 0 and tick["in_flight"] is False
 
 
 def test_estimated_cable_tension_is_logged_only_when_known(validators: Validators) -> None:
@@ -424,13 +425,23 @@ def test_slow_topics_come_every_so_many_ticks() -> None:
     assert paths == floors
 
 
-def test_a_jump_in_frame_index_is_a_missed_frame() -> None:
+def test_the_tick_carries_the_stations_missed_frames_and_whether_it_is_the_flights() -> None:
+    """The station counts missed frames (one place); the log writes its count, not a guess."""
     encoder = _encoder()
-    missed = [
-        _by_topic(encoder.tick(_report(index), None, None, False), "/station/tick")[0]["missed"]
-        for index in (0, 1, 2, 5, 6)
+    ticks = [
+        _by_topic(
+            encoder.tick(
+                dataclasses.replace(_report(index), missed_frames=missed, flight_start_s=start),
+                None,
+                None,
+                False,
+            ),
+            "/station/tick",
+        )[0]
+        for index, missed, start in ((0, 0, None), (1, 0, 1 / RATE_HZ), (5, 3, 1 / RATE_HZ))
     ]
-    assert missed == [False, False, False, True, False]
+    assert [t["missed"] for t in ticks] == [0, 0, 3]
+    assert [t["in_flight"] for t in ticks] == [False, True, True]
 
 
 def test_unknown_status_values_are_left_out(validators: Validators) -> None:

@@ -37,6 +37,11 @@ from tests.groundstation.logs.test_reader import (
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
+def flight_s(k: int) -> object:
+    """Flight time of tick ``k`` (s): from the first tick, the flight's start."""
+    return pytest.approx(tick_s(k) - tick_s(0), abs=1e-6)
+
+
 def expected_metrics(*, recorded: bool) -> dict:
     """The synthetic flight's metrics, by hand (see ``box_error`` and ``compute_ms``).
 
@@ -52,22 +57,22 @@ def expected_metrics(*, recorded: bool) -> dict:
             {
                 "name": "1:takeoff",
                 "action": "takeoff",
-                "start_s": tick_s(0),
-                "end_s": tick_s(359),
+                "start_s": flight_s(0),
+                "end_s": flight_s(359),
                 "success": True,
             },
             {
                 "name": "2:drag",
                 "action": "drag",
-                "start_s": tick_s(360),
-                "end_s": tick_s(1800),
+                "start_s": flight_s(360),
+                "end_s": flight_s(1800),
                 "success": True,
             },
             {
                 "name": "3:land",
                 "action": "land",
-                "start_s": tick_s(1801),
-                "end_s": tick_s(2399),
+                "start_s": flight_s(1801),
+                "end_s": flight_s(2399),
                 "success": recorded,
             },
         ],
@@ -123,8 +128,8 @@ def test_an_aborted_step_fails_and_ends_at_the_abort(tmp_path: Path) -> None:
     with FlightLog(path) as log:
         metrics = metrics_from_log(log)
     assert [(p.name, p.start_s, p.end_s, p.success) for p in metrics.phases] == [
-        ("1:takeoff", tick_s(0), tick_s(359), True),
-        ("2:drag", tick_s(360), tick_s(900), False),
+        ("1:takeoff", flight_s(0), flight_s(359), True),
+        ("2:drag", flight_s(360), flight_s(900), False),
     ]
     assert not metrics.success
 
@@ -134,8 +139,8 @@ def test_a_step_cut_short_ends_at_the_last_message(tmp_path: Path) -> None:
     with FlightLog(path) as log:
         phases = metrics_from_log(log).phases
     assert [(p.name, p.end_s, p.success) for p in phases] == [
-        ("1:takeoff", tick_s(359), True),
-        ("2:drag", tick_s(TICKS - 1), False),
+        ("1:takeoff", flight_s(359), True),
+        ("2:drag", flight_s(TICKS - 1), False),
     ]
 
 
