@@ -9,10 +9,13 @@ and once for the plotted series, and writes into the output folder:
   with where each box step began marked and named;
 * ``errors.png`` — the box's position error (desired − actual) per axis and its yaw error
   (wrapped to (−π, π]) against time, over the ticks that have both an estimate and a reference;
-* ``tilt.png`` — the box's tip angle against time;
+* ``tilt.png`` — the box's tip angle against time (a quarter turn per face rolled; its tilt
+  at rest otherwise) and, during rolls, the tip the profile wanted, as in the paper's figure;
 * ``metrics.json`` — :func:`~groundstation.logs.analysis.flight_metrics`.
 
-Times on the plots are seconds since the log's first message. A line stops where its samples
+Times on the plots are seconds from the flight's start (the arming,
+:attr:`~groundstation.logs.reader.FlightLog.flight_start_s`); the wait on the ground before it
+is not drawn. A line stops where its samples
 are more than :data:`GAP_S` apart (nothing was tracked there): no ramp is drawn across a gap.
 Traces that overlap (the two quads in formation, the box on its reference) stay visible: the
 first is drawn wide and pale, the second narrow on top of it. Figures are drawn on
@@ -68,7 +71,8 @@ class _Track:
         times_s: log time of each sample (s).
         position_m: x, y and z of each sample (m, world), one array per axis.
         yaw_rad: yaw of each sample (rad).
-        tilt_rad: tip angle of each sample (rad).
+        tilt_rad: tip angle of each sample (rad): ``tip`` where the log has it (nan while
+            unknown), ``tilt`` in logs older than it.
     """
 
     times_s: array = field(default_factory=lambda: array("d"))
@@ -86,7 +90,7 @@ class _Track:
         for axis, values in enumerate(self.position_m):
             values.append(_float(position[axis]) if valid else np.nan)
         self.yaw_rad.append(_float(data.get("yaw")))
-        self.tilt_rad.append(_float(data.get("tilt")))
+        self.tilt_rad.append(_float(_tip(data)))
 
     @property
     def times(self) -> np.ndarray:
@@ -96,6 +100,14 @@ class _Track:
     def axis(self, index: int) -> np.ndarray:
         """Positions along world axis ``index`` (0 x, 1 y, 2 z) as an array (m)."""
         return np.asarray(self.position_m[index])
+
+
+def _tip(data: dict) -> object:
+    """A box record's tip: ``tip`` in logs that have it (absent while unknown, and on
+    /box/desired outside rolls), the raw ``tilt`` of /box/state in older logs."""
+    if "faces" in data or "tip" in data:
+        return data.get("tip")
+    return data.get("tilt") if data.get("velocity") != [0.0, 0.0, 0.0] else None
 
 
 def _float(value: object) -> float:
@@ -134,9 +146,9 @@ def write_report(log_path: str | Path, out_dir: str | Path) -> list[Path]:
     with FlightLog(log_path) as log:
         metrics = metrics_from_log(log)
         tracks = {name: _Track() for name in _TRACKS.values()}
-        for message in log.messages(tuple(_TRACKS)):
+        origin_s = log.flight_start_s
+        for message in log.messages(tuple(_TRACKS), start_s=origin_s):
             tracks[_TRACKS[message.topic]].append(message.time_s, message.data)
-        origin_s = log.start_s
     out = Path(out_dir)
     written = [out / name for name in (*FIGURES, METRICS_FILE)]
     try:
@@ -145,7 +157,7 @@ def write_report(log_path: str | Path, out_dir: str | Path) -> list[Path]:
             _positions(tracks, metrics.phases, origin_s),
             _xy_path(tracks, metrics.phases),
             _errors(tracks, metrics.phases, origin_s),
-            _tilt(tracks["box"], metrics.phases, origin_s),
+            _tilt(tracks["box"], tracks["desired"], metrics.phases, origin_s),
         )
         for figure, path in zip(figures, written[:-1], strict=True):
             figure.savefig(path, dpi=_DPI)
@@ -165,10 +177,11 @@ def _figure(rows: int, height_in: float) -> tuple[Figure, list[Axes]]:
     return figure, axes
 
 
-def _shade_phases(axes: Sequence[Axes], phases: Sequence[PhaseRecord], origin_s: float) -> None:
-    """Shade each phase on every axes, alternately light and darker, and label it on top."""
+def _shade_phases(axes: Sequence[Axes], phases: Sequence[PhaseRecord]) -> None:
+    """Shade each phase (times from the flight's start) on every axes, alternately light and
+    darker, and label it on top."""
     for index, phase in enumerate(phases):
-        start, end = phase.start_s - origin_s, phase.end_s - origin_s
+        start, end = phase.start_s, phase.end_s
         for ax in axes:
             ax.axvspan(start, end, color="grey", alpha=0.08 if index % 2 else 0.18, linewidth=0)
         top = axes[0]
@@ -204,7 +217,7 @@ def _positions(tracks: dict[str, _Track], phases: Sequence[PhaseRecord], origin_
             times, values = broken_at_gaps(track.times - origin_s, track.axis(index))
             ax.plot(times, values, label=label, **style)
         ax.set_ylabel(f"{_AXES[index]} [m]")
-    _shade_phases(axes, phases, origin_s)
+    _shade_phases(axes, phases)
     _legend(axes[0])
     return figure
 
@@ -262,14 +275,20 @@ def _errors(tracks: dict[str, _Track], phases: Sequence[PhaseRecord], origin_s: 
     axes[3].set_ylabel("yaw error [deg]")
     for ax in axes:
         ax.axhline(0.0, color="black", linewidth=0.5)
-    _shade_phases(axes, phases, origin_s)
+    _shade_phases(axes, phases)
     return figure
 
 
-def _tilt(box: _Track, phases: Sequence[PhaseRecord], origin_s: float) -> Figure:
-    """The box's tip angle against time."""
+def _tilt(box: _Track, desired: _Track, phases: Sequence[PhaseRecord], origin_s: float) -> Figure:
+    """The box's tip angle against time, over the tip the roll's profile wanted."""
     figure, axes = _figure(1, 3.5)
-    axes[0].plot(box.times - origin_s, _DEG_PER_RAD * np.asarray(box.tilt_rad), color=_BOX_COLOUR)
+    times, tip = broken_at_gaps(box.times - origin_s, box.tilt_rad)
+    axes[0].plot(times, _DEG_PER_RAD * tip, color=_BOX_COLOUR, label="box", **_UNDER_STYLE)
+    wanted = np.asarray(desired.tilt_rad)
+    if np.isfinite(wanted).any():  # only rolls want a tip
+        times, wanted = broken_at_gaps(desired.times - origin_s, wanted)
+        axes[0].plot(times, _DEG_PER_RAD * wanted, label="desired φ_d(t)", **_DESIRED_STYLE)
     axes[0].set_ylabel("tip angle [deg]")
-    _shade_phases(axes, phases, origin_s)
+    _shade_phases(axes, phases)
+    _legend(axes[0])
     return figure
