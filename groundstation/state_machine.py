@@ -16,7 +16,6 @@ number of retries. Every transition carries a reason for people.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from enum import Enum
@@ -27,6 +26,7 @@ import numpy as np
 from groundstation.box import (
     BoxGeometry,
     BoxReference,
+    centre_travel_when_tipped_m,
     pivot_point,
     reference_along,
     tipping_reference,
@@ -53,6 +53,8 @@ ENGAGED_TENSION_N = 0.03
 BALANCE_RAD = math.pi / 4
 TIP_GAIN = 1.0
 ROLL_REST_TILT_RAD = 0.15
+ROLL_SLIDE_M = 0.03
+"""A roll whose box moves this much further than tipping alone explains has slid (m)."""
 
 
 class State(Enum):
@@ -128,6 +130,13 @@ class StepRunner:
         self.reason = ""
         self.transitions: list[Transition] = []
         self.started_s = 0.0
+        self.faces_rolled = 0
+        """Faces the box has been rolled over in this step (box steps)."""
+
+    def face_tip(self, estimator: Estimator) -> tuple[float, float] | None:
+        """While a roll tips the box over a face: how far it has tipped about the pivot edge
+        since the face began, and how far the profile wants it now (rad). None otherwise."""
+        return None
 
     def _enter(self, now_s: float, state: State, reason: str, warning: bool = False) -> None:
         self.state = state
@@ -135,9 +144,9 @@ class StepRunner:
             Transition(now_s, self.step.index, self.step.action, state, reason, warning)
         )
 
-    def _finish(self, now_s: float, success: bool, reason: str) -> None:
+    def _finish(self, now_s: float, success: bool, reason: str, warning: bool = False) -> None:
         self.finished, self.success, self.reason = True, success, reason
-        self._enter(now_s, State.DONE, reason)
+        self._enter(now_s, State.DONE, reason, warning)
 
     def begin(self, now_s: float, estimator: Estimator) -> Command:
         """Start the step."""
@@ -294,10 +303,10 @@ class BoxRunner(StepRunner):
         self._retries_left = getattr(step.spec, "max_retries", 2)
         self._path_time_s = 0.0
         self._last_tick_s = 0.0
-        self._faces_done = 0
         self._desired: tuple[np.ndarray, float] | None = None
         self._face_pivot: np.ndarray | None = None
-        self.tip_rad = 0.0
+        self._face_start_rotation = np.eye(3)
+        self._wanted_tip_rad = 0.0
         gains = flight.mission.controller
         self._controller = BoxController(gains, 3.0, flight.mission.box.mass_kg)
         self._feedforward = 1.0 if gains.tension_feedforward else 0.0
@@ -363,8 +372,7 @@ class BoxRunner(StepRunner):
 
     def _retry_or_fail(self, now_s: float, estimator: Estimator, why: str) -> None:
         if self._retries_left <= 0:
-            self._finish(now_s, False, f"{why}; no retries left")
-            self.transitions[-1] = dataclasses.replace(self.transitions[-1], warning=True)
+            self._finish(now_s, False, f"{why}; no retries left", warning=True)
             return
         self._retries_left -= 1
         self._free(now_s, estimator, f"{why}; retrying ({self._retries_left} left)", True)
@@ -450,20 +458,35 @@ class BoxRunner(StepRunner):
         profile = TipProfile(math.pi / 2, roll.duration_per_face_s)
         wanted = profile.sample(t)
         tipped = tip_since(self._face_start_rotation, pose.rotation(), roll.heading_rad)
-        self.tip_rad = tipped
+        self._wanted_tip_rad = wanted.angle_rad
         if tipped > BALANCE_RAD + 0.1:
             self._past_balance = True
-        travelled = float(np.linalg.norm((box.position - self._face_start_position)[:2]))
+        moved = (box.position - self._face_start_position)[:2]
+        travelled = float(np.linalg.norm(moved))
         face_travel = (self.flight.box.length_m + self.flight.box.height_m) / 2.0
+        forward = moved[0] * math.cos(roll.heading_rad) + moved[1] * math.sin(roll.heading_rad)
+        slid = forward - centre_travel_when_tipped_m(self.flight.box, max(tipped, 0.0))
+        if not self._past_balance and slid > ROLL_SLIDE_M:
+            # Retrying would only push it further: the floor does not hold the pivot edge.
+            self._face_pivot = None
+            self._finish(
+                now_s,
+                False,
+                f"the box slides instead of tipping ({slid:.2f} m at a tip of "
+                f"{math.degrees(tipped):.0f}°): the floor is too slippery to roll it; drag it",
+                warning=True,
+            )
+            return Command()
         if self._past_balance and box.tilt_rad < ROLL_REST_TILT_RAD and tipped > 1.2:
             self._face_pivot = None
-            self._faces_done += 1
             if travelled < 0.5 * face_travel:
                 self._retry_or_fail(now_s, estimator, "the box fell back onto its face")
-            elif self._faces_done >= roll.faces:
-                self._finish(now_s, True, f"rolled {self._faces_done} face(s); box at rest")
+                return Command()
+            self.faces_rolled += 1
+            if self.faces_rolled >= roll.faces:
+                self._finish(now_s, True, f"rolled {self.faces_rolled} face(s); box at rest")
             else:
-                self._free(now_s, estimator, f"face {self._faces_done} done; next face")
+                self._free(now_s, estimator, f"face {self.faces_rolled} done; next face")
             return Command()
         if not self._past_balance and t > roll.duration_per_face_s + 3.0:
             self._face_pivot = None
@@ -487,6 +510,13 @@ class BoxRunner(StepRunner):
 
     def desired_box(self) -> tuple[np.ndarray, float] | None:
         return self._desired if self.state is State.ACTION else None
+
+    def face_tip(self, estimator: Estimator) -> tuple[float, float] | None:
+        roll, pose = self.step.roll, estimator.box_pose()
+        if roll is None or self._face_pivot is None or pose is None:
+            return None
+        tipped = tip_since(self._face_start_rotation, pose.rotation(), roll.heading_rad)
+        return tipped, self._wanted_tip_rad
 
 
 def make_runner(step: PlannedStep, flight: Flight) -> StepRunner:

@@ -9,7 +9,8 @@ sends. Its compute time is measured (the frame budget is 1 / rate).
 Stopping: the mission ends, the safety monitor decides to land (stale mocap, lost link),
 an emergency stop is requested, or :meth:`Station.request_stop` is called (Ctrl-C, the
 dashboard's Land) — then both vehicles land, the loop keeps ticking until they are down, and
-:meth:`run` returns.
+:meth:`run` returns. Landed vehicles are disarmed (not after an emergency stop: they are
+locked), and the loop ticks on the ground until they report it.
 
 The operator's controls (the dashboard) are requests the loop takes at its next tick: start
 (a station made with ``wait_for_start`` ticks on the ground until then), hold and resume,
@@ -76,6 +77,8 @@ ABORT_LAND_S = 3.0
 ABORT_WAIT_S = ABORT_LAND_S + 1.5
 ESTIMATOR_SETTLE_TIMEOUT_S = 5.0
 """Longest wait after the start for the onboard estimators to settle on the mocap (s)."""
+DISARM_TIMEOUT_S = 1.0
+"""Longest wait after landing for the vehicles to report themselves disarmed (s)."""
 
 
 class Outcome(Enum):
@@ -106,6 +109,20 @@ class TickReport:
     """Estimated cable tension at each quad (N); nan until the thrust is known and on the floor."""
     held: bool = False
     """The operator holds the vehicles in place."""
+    box_tip_rad: float = math.nan
+    """How far the box is tipped (rad): during a roll step the tip about its pivot edges since
+    the step began, continuous across faces (π/2 a face); otherwise its tilt off the nearest
+    face, de-noised (:class:`~groundstation.estimation.SteadyTilt`); nan while unseen."""
+    desired_tip_rad: float = math.nan
+    """The tip the roll's profile wants now (rad, same origin), nan outside a roll's action."""
+    faces_rolled: int = 0
+    """Faces the box has been rolled over since the flight began."""
+    missed_frames: int = 0
+    """Mocap frames missed since the previous tick: frames whose tick could not run before
+    the next frame was due (late, or skipped by a real mocap source)."""
+    flight_start_s: float | None = None
+    """When the flight began (the vehicles armed), on the frames' clock; None on the ground
+    before. Times for people (phases, the dashboard, logs, reports) count from here."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -155,6 +172,9 @@ class Station:
         self._hold_requested = False
         self._switch_requested = False
         self._safety_hold = False
+        self._faces_before = 0  # rolled in the steps already over
+        self.flight_start_s: float | None = None
+        """When the flight began (armed), on the frames' clock — read-only outside."""
 
     # --- control from outside the loop (signal handlers, dashboard) ----------------------
 
@@ -204,6 +224,9 @@ class Station:
             frame = await self.mocap.next_frame()
             started = time.perf_counter()
             now = frame.time_s
+            missed = self._missed_since_last_tick()
+            if self.flight_start_s is None:
+                self.flight_start_s = now
             statuses = self.fleet.status()
             thrusts = {name: status.thrust_n for name, status in statuses.items()}
             self.estimator.update(now, frame.poses, thrusts)
@@ -250,8 +273,8 @@ class Station:
             sent = self._execute(command)
             self.fleet.forward_mocap(frame)
             compute_ms = (time.perf_counter() - started) * 1e3
-            self._record_tick(frame, runner, index, compute_ms)
-            self._publish(frame, runner, sent, statuses, compute_ms, ending)
+            self._record_tick(frame, runner, index, compute_ms, missed)
+            self._publish(frame, runner, sent, statuses, compute_ms, ending, missed)
             if abort_until is not None:
                 if now >= abort_until:
                     break
@@ -264,15 +287,54 @@ class Station:
                     abort_until = now + ABORT_WAIT_S
                     self.fleet.land(ABORT_LAND_S)
                     ending = State.LANDING
+                    words = f"landing: step {index + 1} failed"
+                    self._emit(Transition(now, index, runner.step.action, ending, words, True))
                     continue
+                self._faces_before += runner.faces_rolled
                 index += 1
                 runner = None
                 if index >= len(self.plan):
                     break
         wall = time.perf_counter() - wall_start
+        if runner is not None:  # an aborted step: its faces count as rolled too
+            self._faces_before += runner.faces_rolled
+        if ending is not State.STOPPED:  # an emergency stop has locked them already
+            await self._disarm(min(index, len(self.plan) - 1))
         success = outcome is Outcome.COMPLETED
         metrics = compute_metrics(self.recorder, success=success, wall_time_s=wall)
         return FlightResult(outcome, reason, metrics)
+
+    async def _disarm(self, step: int) -> None:
+        """Disarm the landed vehicles and tick on the ground until they say so (or
+        :data:`DISARM_TIMEOUT_S` passes: a warning names the vehicles still armed)."""
+        self.fleet.disarm()
+        action = self.plan[step].action
+        deadline: float | None = None
+        while True:
+            frame, started, statuses, missed = await self._ground_frame()
+            now = frame.time_s
+            if self._estop:
+                self.fleet.emergency_stop()
+            armed = [
+                name
+                for name, status in statuses.items()
+                if status.armed and status.link is LinkState.CONNECTED
+            ]
+            deadline = now + DISARM_TIMEOUT_S if deadline is None else deadline
+            self._publish_ground(frame, started, statuses, State.DONE, missed, step)
+            # Still the flight (the vehicles were armed): counted like its other ticks.
+            ms = (time.perf_counter() - started) * 1e3
+            tilt = self._tip(None)[0]
+            tip = None if math.isnan(tilt) else tilt
+            self.recorder.add_tick(self._flight_time(now), ms, missed, step, box_tilt=tip)
+            if not armed:
+                self._emit(Transition(now, step, action, State.DONE, "landed and disarmed"))
+                return
+            if now > deadline:
+                words = f"{', '.join(armed)} still reports armed {DISARM_TIMEOUT_S:.0f} s after "
+                words += "the disarm request: disarm it by hand before approaching"
+                self._emit(Transition(now, step, action, State.DONE, words, True))
+                return
 
     def _cut_motors_while_ending(
         self, now: float, runner: StepRunner, reason: str, ending: State | None
@@ -297,7 +359,7 @@ class Station:
         """
         first = self.plan[0]
         while True:
-            frame, started, statuses = await self._ground_frame()
+            frame, started, statuses, missed = await self._ground_frame()
             now = frame.time_s
             if self._estop:
                 self.fleet.emergency_stop()  # nothing should be armed; cut anyway
@@ -318,7 +380,7 @@ class Station:
                 else:
                     self.waiting = False
                     return True
-            self._publish_ground(frame, started, statuses, State.WAITING)
+            self._publish_ground(frame, started, statuses, State.WAITING, missed)
 
     async def _settle_estimators(self) -> tuple[Outcome, str] | None:
         """Reset the onboard estimators and tick on the ground until they settle on the mocap.
@@ -329,7 +391,7 @@ class Station:
         self.fleet.reset_estimators()
         deadline: float | None = None
         while unsettled := [n for n, s in self.fleet.status().items() if not s.estimator_ready]:
-            frame, started, statuses = await self._ground_frame()
+            frame, started, statuses, missed = await self._ground_frame()
             now = frame.time_s
             if deadline is None:
                 deadline = now + ESTIMATOR_SETTLE_TIMEOUT_S
@@ -351,19 +413,21 @@ class Station:
                     f"mocap within {ESTIMATOR_SETTLE_TIMEOUT_S:.0f} s: check that mocap tracks "
                     "it under the name in the mission and that its poses reach it"
                 )
-            self._publish_ground(frame, started, statuses, State.PREFLIGHT)
+            self._publish_ground(frame, started, statuses, State.PREFLIGHT, missed)
         return None
 
-    async def _ground_frame(self) -> tuple[MocapFrame, float, dict[str, VehicleStatus]]:
-        """The next frame on the ground, estimated and forwarded: frame, start time, statuses."""
+    async def _ground_frame(self) -> tuple[MocapFrame, float, dict[str, VehicleStatus], int]:
+        """The next frame on the ground, estimated and forwarded: frame, start time, statuses
+        and the frames missed since the previous tick."""
         frame = await self.mocap.next_frame()
         started = time.perf_counter()
+        missed = self._missed_since_last_tick()
         statuses = self.fleet.status()
         thrusts = {name: status.thrust_n for name, status in statuses.items()}
         self.estimator.update(frame.time_s, frame.poses, thrusts)
         self.fleet.forward_mocap(frame)  # onboard estimators converge before take-off
         self._hold_requested = self._switch_requested = False  # nothing to hold or switch
-        return frame, started, statuses
+        return frame, started, statuses, missed
 
     def _publish_ground(
         self,
@@ -371,12 +435,14 @@ class Station:
         started: float,
         statuses: dict[str, VehicleStatus],
         state: State,
+        missed: int,
+        step: int = 0,
     ) -> None:
         """Publish a tick on the ground (nothing sent) to the subscribers."""
         report = TickReport(
             frame,
-            0,
-            self.plan[0].action,
+            step,
+            self.plan[step].action,
             state.value,
             {},
             statuses,
@@ -386,6 +452,10 @@ class Station:
             None,
             False,
             self._tensions(statuses),
+            box_tip_rad=self._tip(None)[0],
+            faces_rolled=self._faces_before,
+            missed_frames=missed,
+            flight_start_s=self.flight_start_s,
         )
         for subscriber in self.tick_subscribers:
             subscriber(report)
@@ -455,6 +525,7 @@ class Station:
             words = f"the switched {switched.action} may fail here: {doubt}"
             self._emit(Transition(now, step.index, step.action, runner.state, words, True))
         self._record_phase(runner, phase_start, now, False)
+        self._faces_before += runner.faces_rolled
         self.plan = (*self.plan[: step.index], switched, *self.plan[step.index + 1 :])
         self.held = self._hold_requested = False
         return self._start(step.index, now)
@@ -491,6 +562,7 @@ class Station:
         statuses: dict[str, VehicleStatus],
         compute_ms: float,
         ending: State | None,
+        missed: int,
     ) -> None:
         """Publish a flying tick; once aborting, its state is ``ending`` and no reference."""
         aborting = ending is not None
@@ -508,9 +580,24 @@ class Station:
             not aborting and runner.state in (State.INITIAL_CONTACT, State.ACTION),
             self._tensions(statuses),
             self.held,
+            *self._tip(runner),
+            self._faces_before + runner.faces_rolled,
+            missed,
+            self.flight_start_s,
         )
         for subscriber in self.tick_subscribers:
             subscriber(report)
+
+    def _tip(self, runner: StepRunner | None) -> tuple[float, float]:
+        """The box's reported tip and the wanted one (see :class:`TickReport`): a quarter turn
+        for each face rolled in the flight, plus the face being tipped now, or else the box's
+        de-noised tilt off the face it rests on (the wanted tip: nan)."""
+        faces = self._faces_before + (0 if runner is None else runner.faces_rolled)
+        rolled = faces * math.pi / 2
+        face = None if runner is None else runner.face_tip(self.estimator)
+        if face is None:
+            return rolled + self.estimator.steady_box_tilt_rad, math.nan
+        return rolled + face[0], rolled + face[1]
 
     def _start(self, index: int, now: float) -> tuple[StepRunner, float]:
         runner = make_runner(self.plan[index], self.flight)
@@ -556,18 +643,32 @@ class Station:
         for subscriber in self.transition_subscribers:
             subscriber(transition)
 
+    def _flight_time(self, time_s: float) -> float:
+        """``time_s`` (the frames' clock) as time since the flight began (s)."""
+        return time_s - (time_s if self.flight_start_s is None else self.flight_start_s)
+
     def _record_phase(self, runner: StepRunner, start: float, end: float, success: bool) -> None:
         name = f"{runner.step.index + 1}:{runner.step.action}"
+        start, end = self._flight_time(start), self._flight_time(end)
         self.recorder.add_phase(name, runner.step.action, start, end, success)
 
-    def _record_tick(self, frame: MocapFrame, runner: StepRunner, index: int, ms: float) -> None:
+    def _missed_since_last_tick(self) -> int:
+        """Frames the mocap source counted as missed since this was last asked."""
+        missed = self.mocap.missed_frames - self._missed_seen
+        self._missed_seen = self.mocap.missed_frames
+        return missed
+
+    def _record_tick(
+        self, frame: MocapFrame, runner: StepRunner, index: int, ms: float, missed: int
+    ) -> None:
         desired = runner.desired_box()
         box = self.estimator.box(frame.time_s)
-        missed = self.mocap.missed_frames > self._missed_seen
-        self._missed_seen = self.mocap.missed_frames
+        flight_time_s = self._flight_time(frame.time_s)
+        reported = self._tip(runner)[0]
+        tip = None if math.isnan(reported) else reported
         if desired is not None and box is not None:
             self.recorder.add_tick(
-                frame.time_s,
+                flight_time_s,
                 ms,
                 missed,
                 index,
@@ -575,8 +676,7 @@ class Station:
                 desired[0],
                 box.yaw_rad,
                 desired[1],
-                box.tilt_rad,
+                tip,
             )
         else:
-            tilt = box.tilt_rad if box is not None else None
-            self.recorder.add_tick(frame.time_s, ms, missed, index, box_tilt=tilt)
+            self.recorder.add_tick(flight_time_s, ms, missed, index, box_tilt=tip)

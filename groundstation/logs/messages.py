@@ -260,7 +260,6 @@ class TelemetryEncoder:
         self._static = [_floor_entity(mission)] + ([] if path is None else [path])
         self._ticks = 0
         self._static_sent_ns: int | None = None
-        self._frame_index: int | None = None
         self._last_state: tuple[int, str] | None = None
 
     # --- ticks ---------------------------------------------------------------------------
@@ -301,10 +300,15 @@ class TelemetryEncoder:
             )
             if not _finite(box):
                 box = box_state = None
+            else:
+                _add_tip(box, report.box_tip_rad)
+                box["faces"] = int(report.faces_rolled)
         if report.desired_box is not None:
             desired = _box_record(stamp, report.desired_box[0], _ZERO, report.desired_box[1], 0.0)
             if not _finite(desired):
                 desired = None
+            else:
+                _add_tip(desired, report.desired_tip_rad)
 
         messages: list[Message] = []
         transforms = self._transforms(stamp, poses, desired)
@@ -393,13 +397,12 @@ class TelemetryEncoder:
 
     def _tick_message(self, stamp: dict[str, int], report: TickReport) -> dict[str, Any] | None:
         frame = report.frame
-        missed = self._frame_index is not None and frame.index > self._frame_index + 1
-        self._frame_index = frame.index
         tick = {
             "timestamp": stamp,
             "compute_ms": float(report.compute_ms),
             "frame_age_ms": float(frame.received_s - frame.time_s) * 1e3,
-            "missed": missed,
+            "missed": int(report.missed_frames),
+            "in_flight": report.flight_start_s is not None,
         }
         return tick if _finite(tick) else None
 
@@ -539,6 +542,12 @@ def _box_record(
         "yaw": float(yaw_rad),
         "tilt": float(tilt_rad),
     }
+
+
+def _add_tip(record: dict[str, Any], tip_rad: float) -> None:
+    """Put the tip angle into a box record when it is known."""
+    if math.isfinite(tip_rad):
+        record["tip"] = float(tip_rad)
 
 
 def _setpoint(stamp: dict[str, int], setpoint: Setpoint) -> dict[str, Any]:

@@ -10,11 +10,20 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from groundstation.logs.analysis import flight_metrics, metrics_from_log
 from groundstation.logs.reader import FlightLog, LogReadError
-from groundstation.logs.report import FIGURES, METRICS_FILE, ReportError, write_report
+from groundstation.logs.report import (
+    FIGURES,
+    METRICS_FILE,
+    ReportError,
+    _errors,
+    _Track,
+    broken_at_gaps,
+    write_report,
+)
 from groundstation.metrics import FlightRecorder, compute_metrics
 from tests.groundstation.logs.test_reader import (
     PHASES,
@@ -26,6 +35,11 @@ from tests.groundstation.logs.test_reader import (
 )
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def flight_s(k: int) -> object:
+    """Flight time of tick ``k`` (s): from the first tick, the flight's start."""
+    return pytest.approx(tick_s(k) - tick_s(0), abs=1e-6)
 
 
 def expected_metrics(*, recorded: bool) -> dict:
@@ -43,22 +57,22 @@ def expected_metrics(*, recorded: bool) -> dict:
             {
                 "name": "1:takeoff",
                 "action": "takeoff",
-                "start_s": tick_s(0),
-                "end_s": tick_s(359),
+                "start_s": flight_s(0),
+                "end_s": flight_s(359),
                 "success": True,
             },
             {
                 "name": "2:drag",
                 "action": "drag",
-                "start_s": tick_s(360),
-                "end_s": tick_s(1800),
+                "start_s": flight_s(360),
+                "end_s": flight_s(1800),
                 "success": True,
             },
             {
                 "name": "3:land",
                 "action": "land",
-                "start_s": tick_s(1801),
-                "end_s": tick_s(2399),
+                "start_s": flight_s(1801),
+                "end_s": flight_s(2399),
                 "success": recorded,
             },
         ],
@@ -114,8 +128,8 @@ def test_an_aborted_step_fails_and_ends_at_the_abort(tmp_path: Path) -> None:
     with FlightLog(path) as log:
         metrics = metrics_from_log(log)
     assert [(p.name, p.start_s, p.end_s, p.success) for p in metrics.phases] == [
-        ("1:takeoff", tick_s(0), tick_s(359), True),
-        ("2:drag", tick_s(360), tick_s(900), False),
+        ("1:takeoff", flight_s(0), flight_s(359), True),
+        ("2:drag", flight_s(360), flight_s(900), False),
     ]
     assert not metrics.success
 
@@ -125,8 +139,8 @@ def test_a_step_cut_short_ends_at_the_last_message(tmp_path: Path) -> None:
     with FlightLog(path) as log:
         phases = metrics_from_log(log).phases
     assert [(p.name, p.end_s, p.success) for p in phases] == [
-        ("1:takeoff", tick_s(359), True),
-        ("2:drag", tick_s(TICKS - 1), False),
+        ("1:takeoff", flight_s(359), True),
+        ("2:drag", flight_s(TICKS - 1), False),
     ]
 
 
@@ -169,3 +183,28 @@ def test_write_report_into_a_file_is_a_report_error(flight: Path, tmp_path: Path
     blocker.write_text("")
     with pytest.raises(ReportError, match=r"blocker/out: cannot write: Not a directory"):
         write_report(flight, blocker / "out")
+
+
+def test_lines_break_where_samples_are_further_apart_than_the_gap() -> None:
+    times = np.array([0.0, 0.1, 0.2, 5.0, 5.1])
+    values = np.array([1.0, 2.0, 3.0, 4.0, 5.0])
+    broken_times, broken_values = broken_at_gaps(times, values, gap_s=0.25)
+    np.testing.assert_array_equal(broken_times, [0.0, 0.1, 0.2, np.nan, 5.0, 5.1])
+    np.testing.assert_array_equal(broken_values, [1.0, 2.0, 3.0, np.nan, 4.0, 5.0])
+    assert all(len(a) == 0 for a in broken_at_gaps(np.array([]), np.array([])))
+
+
+def test_the_error_plot_draws_no_ramp_between_two_tracked_steps() -> None:
+    box, desired = _Track(), _Track()
+    for tick in range(240):  # 2 s of box, a reference only in the first and the last 0.5 s
+        t = tick / 120
+        box.append(t, {"position": [0.0, 0.0, 0.05], "yaw": 0.0})
+        if t < 0.5 or t >= 1.5:
+            desired.append(t, {"position": [0.01 if t < 0.5 else 0.03, 0.0, 0.05], "yaw": 0.0})
+    figure = _errors({"box": box, "desired": desired}, (), 0.0)
+    x, ex = figure.axes[0].get_lines()[0].get_data()
+    gap = np.flatnonzero(np.isnan(ex))
+    assert len(gap) == 1 and np.isnan(x[gap[0]])
+    assert x[gap[0] - 1] < 0.5 <= 1.5 <= x[gap[0] + 1]
+    np.testing.assert_allclose(ex[: gap[0]], 10.0)  # mm
+    np.testing.assert_allclose(ex[gap[0] + 1 :], 30.0)
