@@ -36,6 +36,7 @@ import numpy as np
 from drivers.base import FleetDriver
 from groundstation.box import ContactGeometry
 from groundstation.estimation import Estimator
+from groundstation.lateness import MissedFramesWatch
 from groundstation.metrics import FlightMetrics, FlightRecorder, compute_metrics
 from groundstation.mission.plan import (
     BoxPose,
@@ -158,6 +159,8 @@ class Station:
         self.limits = SafetyLimits.from_mission(mission)
         self.monitor = SafetyMonitor(self.limits)
         self.recorder = FlightRecorder()
+        self.lateness = MissedFramesWatch()
+        """Warns while flying when the loop falls behind real time — read-only outside."""
         self.transition_subscribers: list[Callable[[Transition], None]] = []
         self.tick_subscribers: list[Callable[[TickReport], None]] = []
         self._stop_reason: str | None = None
@@ -232,6 +235,9 @@ class Station:
             self.estimator.update(now, frame.poses, thrusts)
             if runner is None:
                 runner, phase_start = self._start(index, now)
+            if (words := self.lateness.update(missed)) is not None:
+                step, behind = runner.step, self.lateness.behind
+                self._emit(Transition(now, step.index, step.action, runner.state, words, behind))
             command = Command()
             if abort_until is not None and self._estop and ending is not State.STOPPED:
                 reason = self._cut_motors_while_ending(now, runner, reason, ending)

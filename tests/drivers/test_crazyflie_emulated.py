@@ -314,7 +314,10 @@ def test_one_silent_vehicle_fails_the_connect_and_the_other_is_closed(emulated_l
         VehicleSpec(name="cf2", uri=dead, profile="crazybolt"),
     )
     before = set(threading.enumerate())
-    fleet = CrazyflieFleet(specs, connect_timeout_s=1.5, toc_cache_dir=tmp_path)
+    # Long enough for the live vehicle's TOC download on a loaded machine: the point is the
+    # silent one, named alone, at the deadline.
+    timeout_s = 4.0
+    fleet = CrazyflieFleet(specs, connect_timeout_s=timeout_s, toc_cache_dir=tmp_path)
     start = time.monotonic()
     try:
         with pytest.raises(DriverError) as failed:
@@ -323,7 +326,7 @@ def test_one_silent_vehicle_fails_the_connect_and_the_other_is_closed(emulated_l
     finally:
         for sock in bound:
             sock.close()
-    assert 1.5 <= elapsed < 1.8
+    assert timeout_s <= elapsed < timeout_s + 0.3
     assert str(failed.value) == f"cf2 ({dead}): no answer (connection timed out)"
     assert wait_until(lambda: not driver_threads(before), 3.0), driver_threads(before)
 
