@@ -26,6 +26,7 @@ import json
 import signal
 import sys
 import threading
+from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -58,18 +59,29 @@ STATUS_PERIOD_S = 5.0
 
 class ProgressPrinter:
     """Prints transitions as they happen, and a status line: once while waiting for Start
-    (the scene does not change on the ground), then every few seconds (sim or mocap time)."""
+    (the scene does not change on the ground), then every few seconds (sim or mocap time).
 
-    def __init__(self, steps: int, quiet: bool) -> None:
+    Times are the flight's: from its start (``flight_start()``, the station's arming), as in
+    the summary and the log's figures; before it a line says ``ground`` instead.
+    """
+
+    def __init__(
+        self, steps: int, quiet: bool, flight_start: Callable[[], float | None] = lambda: None
+    ) -> None:
         self._steps = steps
         self._quiet = quiet
+        self._flight_start = flight_start
         self._next_status_s: float | None = None
         self._waiting_shown = False
+
+    def _when(self, time_s: float) -> str:
+        start = self._flight_start()
+        return "[  ground  ]" if start is None else f"[{time_s - start:7.2f} s]"
 
     def transition(self, t: Transition) -> None:
         if not self._quiet:
             say(
-                f"[{t.time_s:7.2f} s] step {t.step + 1}/{self._steps} {t.action:<8} "
+                f"{self._when(t.time_s)} step {t.step + 1}/{self._steps} {t.action:<8} "
                 f"{t.state.value:<16} {t.reason}"
             )
 
@@ -93,7 +105,7 @@ class ProgressPrinter:
         box = report.frame.poses.get("box")
         where = "" if box is None else " box ({:.2f}, {:.2f})".format(*box.position[:2])
         say(
-            f"[{report.frame.time_s:7.2f} s] step {report.step + 1}/{self._steps} "
+            f"{self._when(report.frame.time_s)} step {report.step + 1}/{self._steps} "
             f"{report.action:<8} {report.state:<16} tick {report.compute_ms:.2f} ms{where}"
         )
 
@@ -174,7 +186,7 @@ def fly(args: argparse.Namespace) -> int:
             from groundstation.dashboard.live import LiveDashboard
 
             dashboard = LiveDashboard(server, station, mission)
-        printer = ProgressPrinter(len(station.plan), args.quiet)
+        printer = ProgressPrinter(len(station.plan), args.quiet, lambda: station.flight_start_s)
         station.transition_subscribers.append(printer.transition)
         station.tick_subscribers.append(printer.tick)
         if not args.no_log:

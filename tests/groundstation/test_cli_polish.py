@@ -224,16 +224,21 @@ def test_the_status_line_is_printed_once_while_waiting_then_every_period(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
     # Before: one line every 5 s of sim time on the ground too.
-    printer = ProgressPrinter(steps=5, quiet=False)
+    started: dict[str, float] = {}
+    printer = ProgressPrinter(steps=5, quiet=False, flight_start=lambda: started.get("at"))
     frame_s = 0.125  # exact in binary: the lines fall on whole periods
     waited = [ground_tick(i * frame_s, State.WAITING) for i in range(int(30 / frame_s))]
     flown = [ground_tick(30 + i * frame_s, State.TAKING_OFF) for i in range(int(12 / frame_s) + 1)]
-    for report in waited + flown:
+    for report in waited:
+        printer.tick(report)
+    started["at"] = 30.0  # the start: the flight's clock begins
+    for report in flown:
         printer.tick(report)
     lines = capsys.readouterr().out.splitlines()
     assert [line.split()[6] for line in lines] == ["waiting", "taking_off", "taking_off"]
-    assert lines[0].startswith("[   0.00 s] step 1/5 takeoff  waiting ")
-    assert lines[1].startswith("[  35.00 s]") and lines[2].startswith("[  40.00 s]")
+    assert lines[0].startswith("[  ground  ] step 1/5 takeoff  waiting ")
+    # From the start, in the flight's time (the 30 s on the ground not counted).
+    assert lines[1].startswith("[   5.00 s]") and lines[2].startswith("[  10.00 s]")
 
 
 def test_a_signal_while_the_event_loop_is_made_leaves_no_half_built_loop(
