@@ -134,9 +134,13 @@ class DashboardFrame:
         time_s: the flight clock (s). step: plan step index (0-based); action, state: what
             it does and its state (``waiting`` before the start). held: the operator holds.
         quads: by name, those seen. box_position / box_quaternion_xyzw: the box by mocap.
-        box_yaw_rad, box_tilt_rad: estimated (nan unknown). desired: the box reference
-            (position, yaw), None when none is tracked. cable: its shape, None when unknown.
+        box_yaw_rad: estimated (nan unknown). box_tilt_rad: how far the box is tipped (the
+            station's tip: a quarter turn a face rolled plus the face being tipped, else its
+            tilt at rest; nan unknown). desired: the box reference (position, yaw), None when
+            none is tracked. cable: its shape, None when unknown.
         compute_ms: the tick's compute time (nan unknown).
+        flight_time_s: time since the flight's start (s), nan on the ground before it.
+        faces_rolled: faces the box was rolled over since the flight's start.
     """
 
     time_s: float
@@ -152,6 +156,8 @@ class DashboardFrame:
     desired: tuple[np.ndarray, float] | None
     cable: CableShape | None
     compute_ms: float
+    flight_time_s: float = math.nan
+    faces_rolled: int = 0
 
 
 def frame_of_report(report: TickReport, mission: Mission) -> DashboardFrame:
@@ -200,8 +206,12 @@ def frame_of_report(report: TickReport, mission: Mission) -> DashboardFrame:
         box_position=None if box_pose is None else box_pose.position,
         box_quaternion_xyzw=None if box_pose is None else box_pose.quaternion_xyzw,
         box_yaw_rad=math.nan if box is None else box.yaw_rad,
-        box_tilt_rad=math.nan if box is None else box.tilt_rad,
+        box_tilt_rad=report.box_tip_rad,
         desired=report.desired_box,
         cable=cable,
         compute_ms=report.compute_ms,
+        flight_time_s=math.nan
+        if report.flight_start_s is None
+        else report.frame.time_s - report.flight_start_s,
+        faces_rolled=report.faces_rolled,
     )

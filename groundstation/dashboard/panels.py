@@ -32,6 +32,11 @@ def _number(value: float, unit: str, digits: int = 2) -> str:
     return "–" if not math.isfinite(value) else f"{value:.{digits}f} {unit}"
 
 
+def _flight_time(flight_time_s: float) -> str:
+    """The flight's clock for the panel: from the start; on the ground before it."""
+    return "on the ground" if math.isnan(flight_time_s) else f"{flight_time_s:.2f} s"
+
+
 def _quality(value: float) -> str:
     return "–" if not math.isfinite(value) else f"{100.0 * value:.0f} %"
 
@@ -71,13 +76,15 @@ class StatusPanel:
         state = frame.state + (" (held)" if frame.held else "")
         lines = [
             f"**Mission** {self._overview.mission} · {self._mode}",
-            f"**Time** {frame.time_s:.2f} s · **tick** {_number(frame.compute_ms, 'ms')}",
+            f"**Time** {_flight_time(frame.flight_time_s)} · "
+            f"**tick** {_number(frame.compute_ms, 'ms')}",
             f"**Step** {step}",
             f"**State** `{state}`",
             f"**Why** {self._reason or '–'}",
         ]
         if math.isfinite(frame.box_tilt_rad):
-            lines.append(f"**Box tilt** {frame.box_tilt_rad:.2f} rad")
+            faces = f" · {frame.faces_rolled} face(s) rolled" if frame.faces_rolled else ""
+            lines.append(f"**Box tip** {math.degrees(frame.box_tilt_rad):.1f}°{faces}")
         self._flight.set("  \n".join(lines))
         rows = [
             "| | position (m) | armed | battery | link |",

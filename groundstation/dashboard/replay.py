@@ -133,7 +133,7 @@ def frame_of_messages(latest: dict[str, LoggedMessage], time_s: float) -> Dashbo
         box_position=None if box_pose is None else box_pose[0],
         box_quaternion_xyzw=None if box_pose is None else box_pose[1],
         box_yaw_rad=math.nan if box is None else float(box["yaw"]),
-        box_tilt_rad=math.nan if box is None else float(box["tilt"]),
+        box_tilt_rad=math.nan if box is None else float(box.get("tip", box["tilt"])),
         desired=None if desired is None else (_vector(desired["position"]), desired["yaw"]),
         cable=_cable_of(fresh("/scene")),
         compute_ms=math.nan if tick is None else float(tick["compute_ms"]),

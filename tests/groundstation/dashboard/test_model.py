@@ -167,6 +167,9 @@ def _report(
         in_contact=in_contact,
         cable_tension_n={"cf1": math.nan, "cf2": math.nan} if tensions is None else tensions,
         held=False,
+        box_tip_rad=0.02 if box is not None else math.nan,
+        faces_rolled=1,
+        flight_start_s=time_s - 2.5,
     )
 
 
@@ -189,7 +192,9 @@ def test_a_frame_shows_the_tick_as_reported() -> None:
     assert frame.desired is desired
     np.testing.assert_array_equal(frame.box_position, BOX_AT)
     np.testing.assert_array_equal(frame.box_quaternion_xyzw, [0.0, 0.0, 0.0, 1.0])
-    assert frame.box_yaw_rad == 0.2 and frame.box_tilt_rad == 0.02
+    assert frame.box_yaw_rad == 0.2 and frame.box_tilt_rad == 0.02  # the station's tip
+    assert frame.faces_rolled == 1
+    assert frame.flight_time_s == pytest.approx(2.5)  # the flight's clock, from its start
     cf1, cf2 = frame.quads["cf1"], frame.quads["cf2"]
     np.testing.assert_array_equal(cf1.position, CF1_AT)
     np.testing.assert_array_equal(cf2.position, CF2_AT)
