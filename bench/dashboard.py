@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import math
 import statistics
 import subprocess
 import sys
@@ -103,12 +104,12 @@ def fly(mode: str, seconds: float) -> dict[str, float]:
         if server is not None:
             stop_server(server)
         backend.close()
-    ms = np.array(station.recorder.compute_ms)
+    p50, p99 = station.recorder.compute_ms.percentiles((50.0, 99.0))
     figures = {
-        "p50": float(np.percentile(ms, 50)),
-        "p99": float(np.percentile(ms, 99)),
+        "p50": math.nan if p50 is None else p50,
+        "p99": math.nan if p99 is None else p99,
         "missed": float(station.recorder.missed_ticks),
-        "ticks": float(len(ms)),
+        "ticks": float(station.recorder.tick_count),
         "draw_hz": float("nan"),
         "draw_p50": float("nan"),
         "draw_p99": float("nan"),

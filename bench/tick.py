@@ -16,18 +16,17 @@ import asyncio
 import statistics
 from pathlib import Path
 
-import numpy as np
-
 from drivers.sim import SimBackend
 from groundstation.mission import load_mission
 from groundstation.station import Station
+from groundstation.stream_stats import BinnedPercentiles
 
 MISSIONS = Path(__file__).resolve().parent.parent / "missions"
 NAMES = ("hover", "drag_semicircle", "roll", "drag_then_roll")
 
 
-def fly(name: str, speed: float | None, seed: int) -> tuple[np.ndarray, int]:
-    """Tick compute times (ms) and missed frames of one flight."""
+def fly(name: str, speed: float | None, seed: int) -> tuple[BinnedPercentiles, int]:
+    """Tick compute times (ms, as the recorder's histogram) and missed frames of one flight."""
     mission = load_mission(MISSIONS / f"{name}.yaml").mission
     backend = SimBackend(mission, seed=seed, speed=speed)
     try:
@@ -35,7 +34,14 @@ def fly(name: str, speed: float | None, seed: int) -> tuple[np.ndarray, int]:
         result = asyncio.run(station.run())
     finally:
         backend.close()
-    return np.array(station.recorder.compute_ms), result.metrics.missed_ticks
+    return station.recorder.compute_ms, result.metrics.missed_ticks
+
+
+def _known(value: float | None) -> float:
+    """A statistic of a flight that ticked (every flight does)."""
+    if value is None:
+        raise SystemExit("error: bench/tick.py: a flight recorded no ticks")
+    return value
 
 
 def main() -> None:
@@ -52,13 +58,13 @@ def main() -> None:
         cases.append(("drag_semicircle", 1.0))
     for name, speed in cases:
         runs = [fly(name, speed, seed) for seed in range(args.runs if speed is None else 1)]
-        p50 = statistics.median(float(np.percentile(ms, 50)) for ms, _ in runs)
-        p99 = statistics.median(float(np.percentile(ms, 99)) for ms, _ in runs)
-        worst = statistics.median(float(ms.max()) for ms, _ in runs)
+        p50 = statistics.median(_known(ms.percentile(50.0)) for ms, _ in runs)
+        p99 = statistics.median(_known(ms.percentile(99.0)) for ms, _ in runs)
+        worst = statistics.median(_known(ms.maximum) for ms, _ in runs)
         missed = max(m for _, m in runs)
         label = "max" if speed is None else "realtime"
         print(
-            f"{name:<16} {label:>8} {len(runs[0][0]):>6} {p50:>7.3f} {p99:>7.3f} "
+            f"{name:<16} {label:>8} {runs[0][0].count:>6} {p50:>7.3f} {p99:>7.3f} "
             f"{worst:>7.2f} {missed:>7}"
         )
     print(f"(median of {args.runs} runs at max speed; 1 run in real time)")

@@ -1,10 +1,11 @@
 """Flight metrics: what a flight recorded, reduced to the numbers the summary and JSON report.
 
 The flight loop feeds a :class:`FlightRecorder` once per station tick (120 Hz) and once per
-finished mission phase. The recorder only appends Python floats to lists, so a tick costs a
-few microseconds. After the flight, :func:`compute_metrics` reduces the recording to a
-:class:`FlightMetrics`, which ``catenary fly`` prints with :func:`format_summary` and writes
-(``--metrics FILE.json``) with :meth:`FlightMetrics.to_json_dict`.
+finished mission phase. The recorder keeps streaming statistics, not samples
+(:mod:`groundstation.stream_stats`): its memory is the same after an hour as after a second,
+and a tick costs a few microseconds. After the flight, :func:`compute_metrics` reduces the
+recording to a :class:`FlightMetrics`, which ``catenary fly`` prints with
+:func:`format_summary` and writes (``--metrics FILE.json``) with :meth:`FlightMetrics.to_json_dict`.
 
 Conventions:
     * SI units (m, s, rad) except tick compute times, in milliseconds; the printed summary
@@ -28,10 +29,17 @@ from typing import Any
 
 import numpy as np
 
+from groundstation.stream_stats import BinnedPercentiles, ErrorStats
+
 _TWO_PI = 2.0 * math.pi
 
 Axes = tuple[float, float, float]
 """Per-axis values (x, y, z)."""
+
+COMPUTE_BIN_MS = 0.001
+"""Resolution of the tick compute-time percentiles (ms): 1 µs bins."""
+COMPUTE_OVERFLOW_MS = 100.0
+"""Tick compute times from here on share one bin (ms): twelve frames at 120 Hz, a stalled loop."""
 
 
 def _wrap_pi(angle_rad: float) -> float:
@@ -75,36 +83,36 @@ class PhaseRecord:
 
 
 class FlightRecorder:
-    """Collects per-tick samples and finished phases during one flight.
+    """Folds per-tick samples and finished phases of one flight into streaming statistics.
 
-    Each :meth:`add_tick` appends a few Python floats to lists: no numpy work happens until
-    :func:`compute_metrics`. Box errors (desired − actual) are formed as they arrive, so only
-    ticks with a usable box reference are stored.
+    Memory stays constant however long the flight (see :mod:`groundstation.stream_stats`):
+    box errors (desired − actual) are formed as they arrive and only their running sums,
+    counts and extremes are kept; tick compute times go into a histogram of
+    :data:`COMPUTE_BIN_MS` bins up to :data:`COMPUTE_OVERFLOW_MS`, so their percentiles are
+    exact to that bin width. A tick costs a few microseconds.
     """
 
     __slots__ = (
         "_compute_ms",
-        "_error_x_m",
-        "_error_y_m",
-        "_error_z_m",
+        "_first_time_s",
+        "_last_time_s",
         "_missed_ticks",
-        "_phase_indices",
         "_phases",
-        "_tilts_rad",
-        "_times_s",
+        "_position_errors_m",
+        "_ticks_by_phase",
+        "_tilt_max_rad",
         "_yaw_errors_rad",
     )
 
     def __init__(self) -> None:
-        self._times_s: list[float] = []
-        self._compute_ms: list[float] = []
-        self._phase_indices: list[int] = []
+        self._first_time_s: float | None = None
+        self._last_time_s: float | None = None
+        self._compute_ms = BinnedPercentiles(COMPUTE_BIN_MS, COMPUTE_OVERFLOW_MS)
+        self._ticks_by_phase: dict[int, int] = {}
         self._missed_ticks = 0
-        self._error_x_m: list[float] = []
-        self._error_y_m: list[float] = []
-        self._error_z_m: list[float] = []
-        self._yaw_errors_rad: list[float] = []
-        self._tilts_rad: list[float] = []
+        self._position_errors_m = (ErrorStats(), ErrorStats(), ErrorStats())
+        self._yaw_errors_rad = ErrorStats()
+        self._tilt_max_rad: float | None = None
         self._phases: list[PhaseRecord] = []
 
     def add_tick(
@@ -123,7 +131,7 @@ class FlightRecorder:
 
         Args:
             time_s: flight time of the tick (s), non-decreasing from tick to tick.
-            compute_ms: time the station spent computing this tick (ms).
+            compute_ms: time the station spent computing this tick (ms), finite.
             missed: whether the tick missed its deadline (a missed frame).
             phase_index: index of the mission phase the tick belongs to.
             box_position: estimated box centre of mass, world frame, shape (3,) (m); ``None``
@@ -133,10 +141,16 @@ class FlightRecorder:
             box_yaw: estimated box yaw (rad), or ``None``.
             box_yaw_desired: desired box yaw (rad), or ``None``.
             box_tilt: estimated tip angle of the box (rad), or ``None``.
+
+        Raises:
+            ValueError: ``compute_ms`` is not finite.
         """
-        self._times_s.append(float(time_s))
-        self._compute_ms.append(float(compute_ms))
-        self._phase_indices.append(int(phase_index))
+        self._compute_ms.add(float(compute_ms))
+        if self._first_time_s is None:
+            self._first_time_s = float(time_s)
+        self._last_time_s = float(time_s)
+        phase = int(phase_index)
+        self._ticks_by_phase[phase] = self._ticks_by_phase.get(phase, 0) + 1
         if missed:
             self._missed_ticks += 1
         if box_position is not None and box_desired is not None:
@@ -146,15 +160,18 @@ class FlightRecorder:
             error_y = float(desired_y) - float(actual_y)
             error_z = float(desired_z) - float(actual_z)
             if math.isfinite(error_x + error_y + error_z):
-                self._error_x_m.append(error_x)
-                self._error_y_m.append(error_y)
-                self._error_z_m.append(error_z)
+                stats_x, stats_y, stats_z = self._position_errors_m
+                stats_x.add(error_x)
+                stats_y.add(error_y)
+                stats_z.add(error_z)
         if box_yaw is not None and box_yaw_desired is not None:
             yaw_error = float(box_yaw_desired) - float(box_yaw)
             if math.isfinite(yaw_error):
-                self._yaw_errors_rad.append(_wrap_pi(yaw_error))
+                self._yaw_errors_rad.add(_wrap_pi(yaw_error))
         if box_tilt is not None and math.isfinite(box_tilt):
-            self._tilts_rad.append(float(box_tilt))
+            tilt = float(box_tilt)
+            if self._tilt_max_rad is None or tilt > self._tilt_max_rad:
+                self._tilt_max_rad = tilt
 
     def add_phase(
         self, name: str, action: str, start_s: float, end_s: float, success: bool
@@ -181,7 +198,7 @@ class FlightRecorder:
     @property
     def tick_count(self) -> int:
         """Number of ticks recorded."""
-        return len(self._times_s)
+        return self._compute_ms.count
 
     @property
     def missed_ticks(self) -> int:
@@ -194,40 +211,36 @@ class FlightRecorder:
         return tuple(self._phases)
 
     @property
-    def times_s(self) -> np.ndarray:
-        """Flight time of every tick, shape (ticks,) (s)."""
-        return np.array(self._times_s, dtype=float)
+    def duration_s(self) -> float:
+        """Flight time from the first to the last tick (s); 0 with fewer than two ticks."""
+        if self._first_time_s is None or self._last_time_s is None:
+            return 0.0
+        return self._last_time_s - self._first_time_s
 
     @property
-    def compute_ms(self) -> np.ndarray:
-        """Compute time of every tick, shape (ticks,) (ms)."""
-        return np.array(self._compute_ms, dtype=float)
+    def ticks_by_phase(self) -> dict[int, int]:
+        """Number of ticks of each phase index that had any (a copy)."""
+        return dict(self._ticks_by_phase)
 
     @property
-    def phase_indices(self) -> np.ndarray:
-        """Phase index of every tick, shape (ticks,)."""
-        return np.array(self._phase_indices, dtype=int)
+    def compute_ms(self) -> BinnedPercentiles:
+        """The tick compute times (ms): count, percentiles to the bin width, exact maximum."""
+        return self._compute_ms
 
     @property
-    def position_errors_m(self) -> np.ndarray:
-        """Box position error desired − actual of every box tick, shape (box ticks, 3) (m)."""
-        return np.column_stack(
-            (
-                np.array(self._error_x_m, dtype=float),
-                np.array(self._error_y_m, dtype=float),
-                np.array(self._error_z_m, dtype=float),
-            )
-        )
+    def position_errors_m(self) -> tuple[ErrorStats, ErrorStats, ErrorStats]:
+        """Box position error desired − actual over the box ticks, per axis (x, y, z) (m)."""
+        return self._position_errors_m
 
     @property
-    def yaw_errors_rad(self) -> np.ndarray:
-        """Box yaw error desired − actual, wrapped to (−π, π], of every yaw tick (rad)."""
-        return np.array(self._yaw_errors_rad, dtype=float)
+    def yaw_errors_rad(self) -> ErrorStats:
+        """Box yaw error desired − actual, wrapped to (−π, π], over the yaw ticks (rad)."""
+        return self._yaw_errors_rad
 
     @property
-    def tilts_rad(self) -> np.ndarray:
-        """Estimated box tip angle of every tick that had one (rad)."""
-        return np.array(self._tilts_rad, dtype=float)
+    def tilt_max_rad(self) -> float | None:
+        """Largest estimated box tip angle (rad), or ``None`` if no tick had one."""
+        return self._tilt_max_rad
 
 
 @dataclass(frozen=True, slots=True)
@@ -249,7 +262,8 @@ class FlightMetrics:
         missed_ticks: ticks that missed their deadline (missed frames).
         tick_compute_p50_ms: median tick compute time (ms).
         tick_compute_p99_ms: 99th percentile of the tick compute time (ms), linearly
-            interpolated between order statistics.
+            interpolated between order statistics. Both percentiles come from a histogram:
+            within :data:`COMPUTE_BIN_MS` of the exact ones below :data:`COMPUTE_OVERFLOW_MS`.
         real_time_factor: flight duration / wall-clock time; above 1 is faster than real time.
     """
 
@@ -300,9 +314,11 @@ def _axes_list(values: Axes | None) -> list[float] | None:
     return None if values is None else list(values)
 
 
-def _axes(values: np.ndarray) -> Axes:
-    """A length-3 array as a tuple of Python floats."""
-    x, y, z = (float(value) for value in values)
+def _axes(values: Sequence[float | None]) -> Axes | None:
+    """Three per-axis statistics (x, y, z) as a tuple, ``None`` if they have no samples."""
+    x, y, z = values
+    if x is None or y is None or z is None:
+        return None
     return (x, y, z)
 
 
@@ -325,29 +341,15 @@ def compute_metrics(
     """
     if not math.isfinite(wall_time_s) or wall_time_s < 0.0:
         raise ValueError(f"wall_time_s must be finite and >= 0, got {wall_time_s!r}")
-    times = recorder.times_s
-    duration_s = float(times[-1] - times[0]) if times.size else 0.0
-
+    duration_s = recorder.duration_s
     errors = recorder.position_errors_m
-    rms_m = rms_axis_m = mean_m = max_m = None
-    if errors.shape[0]:
-        squared = errors * errors
-        rms_m = math.sqrt(float(np.mean(np.sum(squared, axis=1))))
-        rms_axis_m = _axes(np.sqrt(np.mean(squared, axis=0)))
-        mean_m = _axes(np.mean(np.abs(errors), axis=0))
-        max_m = _axes(np.max(np.abs(errors), axis=0))
-
+    rms_axis_m = _axes([axis.rms for axis in errors])
+    # RMS of the 3-D norm: sqrt(mean(ex² + ey² + ez²)) = hypot of the per-axis RMS values
+    rms_m = None if rms_axis_m is None else math.hypot(*rms_axis_m)
+    mean_m = _axes([axis.mean_abs for axis in errors])
+    max_m = _axes([axis.max_abs for axis in errors])
     yaw_errors = recorder.yaw_errors_rad
-    yaw_rms = yaw_mean = None
-    if yaw_errors.size:
-        yaw_rms = math.sqrt(float(np.mean(yaw_errors * yaw_errors)))
-        yaw_mean = float(np.mean(np.abs(yaw_errors)))
-
-    tilts = recorder.tilts_rad
-    compute = recorder.compute_ms
-    p50 = p99 = None
-    if compute.size:
-        p50, p99 = (float(value) for value in np.percentile(compute, [50.0, 99.0]))
+    p50, p99 = recorder.compute_ms.percentiles((50.0, 99.0))
 
     return FlightMetrics(
         success=bool(success),
@@ -357,9 +359,9 @@ def compute_metrics(
         box_position_error_rms_axis_m=rms_axis_m,
         box_position_error_mean_m=mean_m,
         box_position_error_max_m=max_m,
-        box_yaw_error_rms_rad=yaw_rms,
-        box_yaw_error_mean_rad=yaw_mean,
-        box_tilt_max_rad=float(np.max(tilts)) if tilts.size else None,
+        box_yaw_error_rms_rad=yaw_errors.rms,
+        box_yaw_error_mean_rad=yaw_errors.mean_abs,
+        box_tilt_max_rad=recorder.tilt_max_rad,
         ticks=recorder.tick_count,
         missed_ticks=recorder.missed_ticks,
         tick_compute_p50_ms=p50,

@@ -6,6 +6,7 @@ import dataclasses
 import json
 import math
 import random
+import tracemalloc
 from collections.abc import Callable
 
 import numpy as np
@@ -90,11 +91,14 @@ def test_synthetic_flight_counts_duration_and_real_time_factor() -> None:
 def test_errors_are_desired_minus_actual() -> None:
     recorder = synthetic_flight()
 
-    np.testing.assert_allclose(
-        recorder.position_errors_m, [[0.3, 0.0, 0.4], [0.0, -0.1, 0.0], [-0.1, 0.2, 0.0]]
+    # The signed means of the errors (0.3, 0, 0.4), (0, −0.1, 0), (−0.1, 0.2, 0) and 0.1, −0.3.
+    assert [axis.mean for axis in recorder.position_errors_m] == pytest.approx(
+        [0.2 / 3, 0.1 / 3, 0.4 / 3]
     )
-    np.testing.assert_allclose(recorder.yaw_errors_rad, [0.1, -0.3])
-    np.testing.assert_array_equal(recorder.phase_indices, [0, 1, 1, 1, 2])
+    assert [axis.count for axis in recorder.position_errors_m] == [3, 3, 3]
+    assert recorder.yaw_errors_rad.mean == pytest.approx(-0.1)
+    assert recorder.yaw_errors_rad.count == 2
+    assert recorder.ticks_by_phase == {0: 1, 1: 3, 2: 1}
 
 
 @pytest.mark.parametrize(
@@ -114,7 +118,7 @@ def test_yaw_error_wrapped_to_half_open_interval(
     recorder.add_tick(0.0, 1.0, False, 0, box_yaw=actual, box_yaw_desired=desired)
     metrics = compute_metrics(recorder, success=True, wall_time_s=1.0)
 
-    assert recorder.yaw_errors_rad[0] == pytest.approx(expected, abs=1e-12)
+    assert recorder.yaw_errors_rad.mean == pytest.approx(expected, abs=1e-12)
     assert metrics.box_yaw_error_mean_rad == pytest.approx(abs(expected), abs=1e-12)
     assert metrics.box_yaw_error_rms_rad == pytest.approx(abs(expected), abs=1e-12)
 
@@ -192,6 +196,38 @@ def test_tick_compute_percentiles(compute_ms: list[float], p50: float, p99: floa
 
     assert metrics.tick_compute_p50_ms == pytest.approx(p50)
     assert metrics.tick_compute_p99_ms == pytest.approx(p99)
+
+
+def test_recorder_memory_does_not_grow_with_ticks() -> None:
+    """Five minutes of box ticks at 120 Hz leave the recorder's memory where it was (the
+    per-tick lists it used to keep grew by ~1.8 MB a minute)."""
+    recorder = FlightRecorder()
+
+    def fly(first: int, ticks: int) -> None:
+        for k in range(first, first + ticks):
+            recorder.add_tick(
+                k / 120.0,
+                0.3 + 0.01 * (k % 97),
+                k % 50 == 0,
+                k // 10_000,
+                (0.1, 0.2, 0.3),
+                (0.1 + 0.001 * (k % 7), 0.19, 0.3),
+                0.01 * (k % 5),
+                0.02,
+                0.05 + 0.001 * (k % 11),
+            )
+
+    fly(0, 1200)
+    tracemalloc.start()
+    try:
+        before = tracemalloc.get_traced_memory()[0]
+        fly(1200, 5 * 60 * 120)
+        grown = tracemalloc.get_traced_memory()[0] - before
+    finally:
+        tracemalloc.stop()
+
+    assert recorder.tick_count == 1200 + 5 * 60 * 120
+    assert grown < 2_000, f"the recorder grew by {grown} bytes over 5 minutes of ticks"
 
 
 @pytest.mark.parametrize(
