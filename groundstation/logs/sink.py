@@ -41,6 +41,12 @@ class LogSink:
         self._thread = threading.Thread(target=self._run, name="log-encoder", daemon=True)
         self._thread.start()
 
+    @property
+    def pending(self) -> int:
+        """Reports waiting to be encoded plus messages waiting to be written (a backlog, not
+        a leak: the queues are bounded, and a flight in real time keeps them near empty)."""
+        return self._queue.qsize() + self._writer.pending
+
     def on_tick(self, report: TickReport) -> None:
         """Station tick subscriber: queue the report (never blocks)."""
         self._put(report)

@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import Any
 
 import msgspec
-from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
+from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, IndexType, Writer
 
 from groundstation import __version__
 
@@ -49,6 +49,12 @@ _NOTHING = object()
 
 _BATCH = 256
 """Most messages taken from the queue at once between flush checks."""
+
+_INDEXES = IndexType.ALL & ~IndexType.MESSAGE
+"""The summary indexes chunks, attachments and metadata, not each chunk's messages: the mcap
+writer keeps every index entry in memory until the file is finished, and message indexes
+(one per channel per chunk, a chunk a second) made that ~110 kB per minute of flight; chunk
+indexes alone are ~25 kB. Readers find messages by chunk (one second of flight each)."""
 
 _MAX_TIME_NS = 2**64 - 1
 """MCAP times are unsigned 64-bit nanoseconds."""
@@ -175,7 +181,10 @@ class FlightLogWriter:
         self._file = self._part.open("wb")
         try:
             self._writer = Writer(
-                self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD
+                self._file,
+                chunk_size=chunk_size,
+                compression=CompressionType.ZSTD,
+                index_types=_INDEXES,
             )
             self._writer.start(
                 profile="", library=f"catenary-groundstation {__version__}; {LIBRARY_IDENTIFIER}"
@@ -197,6 +206,11 @@ class FlightLogWriter:
     def dropped(self) -> int:
         """Messages refused so far because the queue was full."""
         return self._dropped
+
+    @property
+    def pending(self) -> int:
+        """Messages submitted and not yet written."""
+        return len(self._items)
 
     def submit(self, topic: str, log_time_ns: int, message: Mapping[str, Any]) -> bool:
         """Queue a message for writing; never blocks, never encodes.

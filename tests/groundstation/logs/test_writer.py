@@ -10,6 +10,7 @@ import subprocess
 import sys
 import threading
 import time
+import tracemalloc
 from pathlib import Path
 from typing import Any
 
@@ -194,6 +195,39 @@ def test_the_part_file_is_never_more_than_about_a_second_behind(tmp_path: Path) 
     assert old_enough > 0
     assert report.messages >= old_enough
     assert report.tail_error is not None  # it was a torn copy, not a finished file
+
+
+def test_memory_kept_per_chunk_is_small(tmp_path: Path) -> None:
+    """What the writer keeps until the file is finished is ~0.4 kB per chunk (its index entry)
+    with the station's 18 channels; message indexes, one per channel per chunk, made it 1.6 kB:
+    ~100 kB a minute of flight at a chunk a second."""
+    path = tmp_path / "flight.mcap"
+    topics = {f"/t{i}": "s" for i in range(18)}
+    tracemalloc.start()
+    try:
+        before = tracemalloc.get_traced_memory()[0]
+        writer = FlightLogWriter(
+            str(path),
+            schemas={"s": {"type": "object"}},
+            topics=topics,
+            metadata={},
+            attachments=[],
+            chunk_size=4000,
+        )
+        for k in range(3000):
+            for topic in topics:
+                assert writer.submit(topic, T0_NS + k * 8_000_000, {"tick": k, "x": k / 7})
+        writer.close()
+        kept = tracemalloc.get_traced_memory()[0] - before
+    finally:
+        tracemalloc.stop()
+    with path.open("rb") as file:
+        reader = make_reader(file)
+        chunks = len(reader.get_summary().chunk_indexes)  # type: ignore[union-attr]
+        assert sum(1 for _ in reader.iter_messages(log_time_order=True)) == 3000 * 18
+
+    assert chunks > 500
+    assert kept / chunks < 700, f"{kept / chunks:.0f} bytes kept per chunk"
 
 
 def wait_for_line(process: subprocess.Popen[str], expected: str, timeout_s: float = 20) -> None:
