@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from groundstation.metrics import (
+    COMPUTE_BIN_MS,
     FlightMetrics,
     FlightRecorder,
     PhaseRecord,
@@ -196,6 +197,18 @@ def test_tick_compute_percentiles(compute_ms: list[float], p50: float, p99: floa
 
     assert metrics.tick_compute_p50_ms == pytest.approx(p50)
     assert metrics.tick_compute_p99_ms == pytest.approx(p99)
+
+
+def test_tick_compute_percentiles_within_the_bin_width_of_numpy() -> None:
+    compute_ms = np.random.default_rng(11).gamma(4.0, 0.1, 20_000)
+    recorder = FlightRecorder()
+    for k, value in enumerate(compute_ms):
+        recorder.add_tick(k / 120.0, float(value), False, 0)
+    metrics = compute_metrics(recorder, success=True, wall_time_s=1.0)
+    p50, p99 = np.percentile(compute_ms, [50.0, 99.0])
+
+    assert metrics.tick_compute_p50_ms == pytest.approx(p50, abs=COMPUTE_BIN_MS)
+    assert metrics.tick_compute_p99_ms == pytest.approx(p99, abs=COMPUTE_BIN_MS)
 
 
 def test_recorder_memory_does_not_grow_with_ticks() -> None:
