@@ -21,8 +21,8 @@ CLEAR_SHARE = 0.01
 class MissedFramesWatch:
     """Watches the frames missed tick by tick; says when the loop falls behind and catches up.
 
-    The share over the window is missed frames / frames due (the ticks run plus the frames
-    missed between them). Memory: one count per tick of the window.
+    The share over the window is missed frames per tick (at most 1), as in the summary.
+    Memory: one count per tick of the window.
     """
 
     __slots__ = ("_missed", "_sum", "behind")
@@ -36,8 +36,8 @@ class MissedFramesWatch:
     @property
     def share(self) -> float:
         """Share of the window's frames missed (0 with nothing seen)."""
-        due = len(self._missed) + self._sum
-        return self._sum / due if due else 0.0
+        ticks = len(self._missed)
+        return min(self._sum / ticks, 1.0) if ticks else 0.0
 
     def update(self, missed: int) -> str | None:
         """Fold in one tick's missed frames; the words to tell the operator on a change."""

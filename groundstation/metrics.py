@@ -102,6 +102,7 @@ class FlightRecorder:
         "_ticks_by_phase",
         "_tilt_max_rad",
         "_yaw_errors_rad",
+        "faces_rolled",
     )
 
     def __init__(self) -> None:
@@ -113,6 +114,8 @@ class FlightRecorder:
         self._position_errors_m = (ErrorStats(), ErrorStats(), ErrorStats())
         self._yaw_errors_rad = ErrorStats()
         self._tilt_max_rad: float | None = None
+        self.faces_rolled = 0
+        """Faces the box was rolled over in the flight (set by the flight loop)."""
         self._phases: list[PhaseRecord] = []
 
     def add_tick(
@@ -257,7 +260,10 @@ class FlightMetrics:
         box_position_error_max_m: largest absolute error per axis (x, y, z) (m).
         box_yaw_error_rms_rad: RMS of the wrapped yaw error (rad).
         box_yaw_error_mean_rad: mean of the absolute wrapped yaw error (rad).
-        box_tilt_max_rad: largest tip angle the box reached (rad).
+        box_tilt_max_rad: largest tip angle the box reached (rad): the station's tip, a
+            quarter turn per face rolled plus the face being tipped (≈ π/2 after one face),
+            else the box's de-noised tilt at rest.
+        box_faces_rolled: faces the box was rolled over.
         ticks: number of station ticks.
         missed_ticks: ticks that missed their deadline (missed frames).
         tick_compute_p50_ms: median tick compute time (ms).
@@ -277,6 +283,7 @@ class FlightMetrics:
     box_yaw_error_rms_rad: float | None
     box_yaw_error_mean_rad: float | None
     box_tilt_max_rad: float | None
+    box_faces_rolled: int
     ticks: int
     missed_ticks: int
     tick_compute_p50_ms: float | None
@@ -301,6 +308,7 @@ class FlightMetrics:
             "box_yaw_error_rms_rad": self.box_yaw_error_rms_rad,
             "box_yaw_error_mean_rad": self.box_yaw_error_mean_rad,
             "box_tilt_max_rad": self.box_tilt_max_rad,
+            "box_faces_rolled": self.box_faces_rolled,
             "ticks": self.ticks,
             "missed_ticks": self.missed_ticks,
             "tick_compute_p50_ms": self.tick_compute_p50_ms,
@@ -362,6 +370,7 @@ def compute_metrics(
         box_yaw_error_rms_rad=yaw_errors.rms,
         box_yaw_error_mean_rad=yaw_errors.mean_abs,
         box_tilt_max_rad=recorder.tilt_max_rad,
+        box_faces_rolled=recorder.faces_rolled,
         ticks=recorder.tick_count,
         missed_ticks=recorder.missed_ticks,
         tick_compute_p50_ms=p50,
@@ -391,6 +400,22 @@ def _axes_mm_row(label: str, values: Axes | None) -> str:
     """A per-axis box position error row, converted to millimetres."""
     cells = (None, None, None) if values is None else values
     return _row(label, *(_number(cell, 1000.0, 1) for cell in cells))
+
+
+DEGRADED_MISSED_SHARE = 0.02
+"""Share of frames missed from which a flight is said to be degraded (real time not kept)."""
+
+
+def _verdict(metrics: FlightMetrics) -> str:
+    """The summary's last line: succeeded or FAILED, and degraded when frames were missed."""
+    verdict = "mission succeeded" if metrics.success else "mission FAILED"
+    if metrics.ticks and metrics.missed_ticks / metrics.ticks >= DEGRADED_MISSED_SHARE:
+        share = 100.0 * min(metrics.missed_ticks / metrics.ticks, 1.0)
+        verdict += (
+            f", DEGRADED: {share:.1f} % of the mocap frames missed — the loop did not keep "
+            "real time; its figures are of a slower loop than the rate asks"
+        )
+    return verdict
 
 
 def format_summary(metrics: FlightMetrics) -> str:
@@ -435,12 +460,13 @@ def format_summary(metrics: FlightMetrics) -> str:
         _row("  mean |e|", _number(metrics.box_yaw_error_mean_rad, _DEG_PER_RAD)),
         _row("  RMS", _number(metrics.box_yaw_error_rms_rad, _DEG_PER_RAD)),
         _row("tip angle reached [deg]", _number(metrics.box_tilt_max_rad, _DEG_PER_RAD)),
+        _row("faces rolled", str(metrics.box_faces_rolled)),
         _row("ticks", str(metrics.ticks)),
         _row("missed frames", str(metrics.missed_ticks)) + missed_share,
         _row("tick compute p50 [ms]", _number(metrics.tick_compute_p50_ms, digits=3)),
         _row("tick compute p99 [ms]", _number(metrics.tick_compute_p99_ms, digits=3)),
         _row("real-time factor", _number(metrics.real_time_factor)),
         "",
-        "mission succeeded" if metrics.success else "mission FAILED",
+        _verdict(metrics),
     ]
     return "\n".join(lines)

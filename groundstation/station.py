@@ -301,11 +301,12 @@ class Station:
                 runner = None
                 if index >= len(self.plan):
                     break
-        wall = time.perf_counter() - wall_start
         if runner is not None:  # an aborted step: its faces count as rolled too
             self._faces_before += runner.faces_rolled
         if ending is not State.STOPPED:  # an emergency stop has locked them already
             await self._disarm(min(index, len(self.plan) - 1))
+        wall = time.perf_counter() - wall_start
+        self.recorder.faces_rolled = self._faces_before
         success = outcome is Outcome.COMPLETED
         metrics = compute_metrics(self.recorder, success=success, wall_time_s=wall)
         return FlightResult(outcome, reason, metrics)

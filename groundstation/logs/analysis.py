@@ -112,6 +112,9 @@ def metrics_from_log(log: FlightLog) -> FlightMetrics:
             box_yaw_desired=_number(desired.get("yaw")),
             box_tilt=_number(box.get("tip") if "faces" in box else box.get("tilt")),
         )
+        faces = box.get("faces")
+        if isinstance(faces, int) and faces > recorder.faces_rolled:
+            recorder.faces_rolled = faces
     for phase in _phases(steps, last_s, success):
         recorder.add_phase(phase.name, phase.action, phase.start_s, phase.end_s, phase.success)
     metrics = compute_metrics(recorder, success=success, wall_time_s=0.0)

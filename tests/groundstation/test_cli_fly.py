@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import math
+import re
 import signal
 import subprocess
 import sys
@@ -23,6 +25,7 @@ KEYS = {
     "box_position_error_mean_m",
     "box_yaw_error_rms_rad",
     "box_tilt_max_rad",
+    "box_faces_rolled",
     "ticks",
     "missed_ticks",
     "tick_compute_p50_ms",
@@ -57,6 +60,10 @@ def test_fly_roll_writes_metrics_and_exits_0(tmp_path: Path) -> None:
     assert data["success"] is True
     assert [p["action"] for p in data["phases"]] == ["takeoff", "roll", "land"]
     assert data["ticks"] > 1000 and data["missed_ticks"] == 0
+    # One face rolled: a quarter turn about the pivot edge, as the paper reports it.
+    assert data["box_faces_rolled"] == 1
+    assert data["box_tilt_max_rad"] == pytest.approx(math.pi / 2, abs=0.03)
+    assert re.search(r"^faces rolled +1$", result.stdout, re.MULTILINE)
     assert data["tick_compute_p99_ms"] < 8.3
     assert log.exists() and not log.with_name(log.name + ".part").exists()
     assert f"log: {log}" in result.stdout

@@ -27,13 +27,13 @@ def test_a_few_missed_frames_are_not_worth_a_warning() -> None:
 def test_falling_behind_warns_once_then_says_when_it_keeps_up_again() -> None:
     watch = MissedFramesWatch()
     said = []
-    for tick in range(3 * WINDOW_TICKS):  # one frame missed every 8 ticks: 11 %
+    for tick in range(3 * WINDOW_TICKS):  # one frame missed every 8 ticks: 12.5 %
         if (words := watch.update(1 if tick % 8 == 0 else 0)) is not None:
             said.append((tick, words))
     assert len(said) == 1 and watch.behind
     tick, words = said[0]
     assert tick == WINDOW_TICKS - 1  # as soon as the window is full
-    assert words.startswith("falling behind real time: 11 % of the frames of the last 2 s")
+    assert words.startswith("falling behind real time: 12 % of the frames of the last 2 s")
     for tick in range(2 * WINDOW_TICKS):
         if (words := watch.update(0)) is not None:
             said.append((tick, words))

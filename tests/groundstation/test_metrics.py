@@ -32,6 +32,7 @@ JSON_KEYS = {
     "box_yaw_error_rms_rad",
     "box_yaw_error_mean_rad",
     "box_tilt_max_rad",
+    "box_faces_rolled",
     "ticks",
     "missed_ticks",
     "tick_compute_p50_ms",
@@ -277,7 +278,8 @@ def test_json_nulls_without_samples() -> None:
     data = compute_metrics(FlightRecorder(), success=True, wall_time_s=0.0).to_json_dict()
 
     assert data["phases"] == []
-    for key in JSON_KEYS - {"success", "duration_s", "phases", "ticks", "missed_ticks"}:
+    counts = {"ticks", "missed_ticks", "box_faces_rolled"}
+    for key in JSON_KEYS - {"success", "duration_s", "phases", *counts}:
         assert data[key] is None, key
     assert "null" in json.dumps(data, allow_nan=False)
 
@@ -292,8 +294,18 @@ def test_summary_shows_every_phase_and_the_numbers() -> None:
     assert "300.0" in next(line for line in lines if "max |e|" in line)  # mm
     assert "28.65" in next(line for line in lines if "tip angle" in line)  # 0.5 rad in deg
     assert "2 (40.0 %)" in next(line for line in lines if "missed frames" in line)
-    assert lines[-1] == "mission succeeded"
+    # 40 % of the frames missed: it succeeded, but it must not read as a plain success.
+    assert lines[-1].startswith("mission succeeded, DEGRADED: 40.0 % of the mocap frames missed")
     assert all(line == line.rstrip() for line in lines)
+
+
+def test_a_flight_that_kept_real_time_succeeds_plainly() -> None:
+    recorder = FlightRecorder()
+    for tick in range(1000):  # 1 % of the frames missed: under the degraded share
+        recorder.add_tick(tick / 120, 0.5, 1 if tick % 100 == 0 else 0, 0)
+    lines = format_summary(compute_metrics(recorder, success=True, wall_time_s=1.0)).splitlines()
+    assert lines[-1] == "mission succeeded"
+    assert "10 (1.0 %)" in next(line for line in lines if "missed frames" in line)
 
 
 def test_summary_failed_and_empty() -> None:

@@ -55,7 +55,7 @@ def assert_one_truth(result: FlightResult, log_path: Path, report: dict) -> None
     """The summary's figures (the station's metrics), the report's recomputed from the log and
     what `log info` says agree on ticks, missed frames, duration, phases and the tip."""
     station = result.metrics.to_json_dict()
-    for key in ("ticks", "missed_ticks", "success"):
+    for key in ("ticks", "missed_ticks", "success", "box_faces_rolled"):
         assert report[key] == station[key], key
     for key in ("duration_s", "box_tilt_max_rad", "box_position_error_rms_m"):
         assert report[key] == pytest.approx(station[key], abs=1e-6), key

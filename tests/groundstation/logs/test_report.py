@@ -83,6 +83,7 @@ def expected_metrics(*, recorded: bool) -> dict:
         "box_yaw_error_rms_rad": pytest.approx(0.05),
         "box_yaw_error_mean_rad": pytest.approx(0.05),
         "box_tilt_max_rad": TILT_PEAK_RAD,
+        "box_faces_rolled": 0,
         "ticks": TICKS,
         "missed_ticks": 24,
         "tick_compute_p50_ms": pytest.approx(0.545),
