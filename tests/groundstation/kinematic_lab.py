@@ -70,6 +70,10 @@ class KinematicFleet(FleetDriver):
     def arm(self) -> None:
         self._armed = True
 
+    def disarm(self) -> None:
+        if not self._flying:
+            self._armed = False
+
     def takeoff(self, height_m: float, duration_s: float) -> None:
         self._flying = True
         self._climb_all(height_m, duration_s)
