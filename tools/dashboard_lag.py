@@ -8,8 +8,9 @@ every frame the scene drew (its flight time, the quads' positions and the cable'
 page side is read through three.js (the page registers its scenes with three.js' devtools
 hook, which the page's init script provides): about 10 times a second the quads' drawn
 positions and the drawn cable's ends are each matched to the frame they came from. Prints,
-in flight seconds, how old the drawn quads and the drawn cable are against the newest frame
-the station had drawn then, and the cable's lag behind the quads (p50, p90, max).
+in flight seconds, how old the drawn quads and the drawn cable are against the station's
+latest tick then, and the cable's lag behind the quads (p50, p90, max), and how many frames
+a second the station drew and the page could draw (its animation frames).
 """
 
 from __future__ import annotations
@@ -36,6 +37,8 @@ from tests.groundstation.dashboard.browser_support import (  # noqa: E402
 INIT = """
 window.__THREE_DEVTOOLS__ = new EventTarget();
 window.__scenes = [];
+window.__frames = 0;
+(function count() { window.__frames++; requestAnimationFrame(count); })();
 __THREE_DEVTOOLS__.addEventListener("observe", (e) => {
   if (e.detail && e.detail.isScene) window.__scenes.push(e.detail);
 });
@@ -111,6 +114,10 @@ def main() -> None:
         recorder.record(frame)
 
     flight.dashboard.scene.show = recording_show  # type: ignore[method-assign]
+    latest = [0.0]
+    flight.station.tick_subscribers.append(
+        lambda report: latest.__setitem__(0, report.frame.time_s)
+    )
     quad_age, cable_age, cable_lag = [], [], []
     try:
         with sync_api.sync_playwright() as playwright:
@@ -122,12 +129,14 @@ def main() -> None:
             page.goto(flight.url)
             page.get_by_text("live").first.wait_for(timeout=30_000)
             end = time.monotonic() + seconds
+            drawn_before = flight.dashboard.frames_drawn
+            page_before = page.evaluate("window.__frames")
             while time.monotonic() < end:
                 drawn = page.evaluate(READ)
                 frames = recorder.snapshot()
                 if not frames or len(drawn["quads"]) != 2 or not drawn["cables"]:
                     continue
-                newest = frames[-1][0]
+                newest = latest[0]
                 quads = np.array(sorted(drawn["quads"]))
                 t_quads = _match(frames, quads, 0)
                 t_cable = _match(frames, np.array(drawn["cables"][-1]), 1)
@@ -138,12 +147,15 @@ def main() -> None:
                 if t_quads is not None and t_cable is not None:
                     cable_lag.append(t_quads - t_cable)
                 time.sleep(0.1)
+            rate = (flight.dashboard.frames_drawn - drawn_before) / seconds
+            page_rate = (page.evaluate("window.__frames") - page_before) / seconds
             browser.close()
     finally:
         flight.close()
+    print(f"frames drawn by the station: {rate:.1f} a second; the page's: {page_rate:.1f} a second")
     for name, values in (
-        ("quads drawn behind the station (s)", quad_age),
-        ("cable drawn behind the station (s)", cable_age),
+        ("quads drawn behind the flight (s)", quad_age),
+        ("cable drawn behind the flight (s)", cable_age),
         ("cable drawn behind the quads (s)", cable_lag),
     ):
         if values:

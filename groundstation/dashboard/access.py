@@ -15,7 +15,9 @@ A page that commands vehicles must obey only its operator. Three checks, applied
   without it is view-only: it may move its own camera, nothing else.
 - **Messages**: only what a browser legitimately sends passes — its camera, a click on a
   button or a choice in a button group, a slider's value within its range, a hotkey command
-  — each checked field by field against the live control it names. Nothing else reaches
+  — each checked field by field against the live control it names — and the answer to a
+  localStorage read (the live dashboard asks one after each frame, :mod:`~.pacing`; viser
+  only hands it to the request that matches its uuid). Nothing else reaches
   viser, which would copy any field of an update onto the server-side handle (a client could
   otherwise remove, disable or rewire a control) and would even open a share tunnel on request.
 """
@@ -168,6 +170,21 @@ def _check_command(message: Mapping[str, Any], find_command: InputLookup) -> str
     return None
 
 
+ANSWER_FIELDS = {"type", "value", "error", "request_uuid"}
+
+
+def _check_answer(message: Mapping[str, Any]) -> str | None:
+    """A page's answer to a localStorage read: the live dashboard's frame acknowledgement."""
+    if set(message) != ANSWER_FIELDS:
+        return "a localStorage answer with other fields than value, error and request_uuid"
+    uuid = message["request_uuid"]
+    if not (isinstance(uuid, str) and len(uuid) <= 64):
+        return "a localStorage answer whose request_uuid is not a short string"
+    if not all(v is None or isinstance(v, str) for v in (message["value"], message["error"])):
+        return "a localStorage answer whose value or error is not text"
+    return None
+
+
 CONTROL_TYPES = ("GuiUpdateMessage", "CommandTriggerMessage")
 """The message types that command (operator only)."""
 VIEW_ONLY = "view only"
@@ -190,6 +207,8 @@ def check_message(
     kind = message["type"]
     if kind == "ViewerCameraMessage":
         return _check_camera(message)
+    if kind == "LocalStorageGetItemResponseMessage":
+        return _check_answer(message)
     if kind not in CONTROL_TYPES:
         return f"a {kind}, which browsers of this dashboard do not send"
     if not operator:

@@ -2,9 +2,12 @@
 
 Threads: the station's tick and transition callbacks (on the asyncio loop) only store the
 latest report and queue transitions — a few microseconds, so the tick never waits on the
-browser. A dashboard thread draws the latest report at :data:`RENDER_HZ` (scene, panels,
-plots, notifications). Button clicks arrive on viser's threads and are handed to the asyncio
-loop with ``call_soon_threadsafe``, where the station takes them at its next tick.
+browser. A dashboard thread draws the latest report at up to :data:`RENDER_HZ` (scene,
+panels, plots, notifications), and only once every browser has applied the frame before
+(:mod:`~.pacing`): a slow browser gets fewer, fresh frames instead of a growing queue, and
+each browser is told how far behind the flight what it draws is. Button clicks arrive on
+viser's threads and are handed to the asyncio loop with ``call_soon_threadsafe``, where the
+station takes them at its next tick.
 
 Start and Switch ask first, in a dialog shown only to the browser that pressed them; Land,
 EMERGENCY STOP and its Escape key act at once. Which browsers may press anything at all is
@@ -22,9 +25,11 @@ from collections.abc import Callable
 import viser
 
 from groundstation.dashboard.model import frame_of_report, overview_of
+from groundstation.dashboard.pacing import FramePacer, drawn_behind
 from groundstation.dashboard.panels import LogLine, LogPanel, StatusPanel
 from groundstation.dashboard.plots import PlotHistory, Plots, sample_of
 from groundstation.dashboard.scene import Scene
+from groundstation.dashboard.viser_guard import ask_applied, on_applied
 from groundstation.mission.schema import Mission
 from groundstation.state_machine import State, Transition
 from groundstation.station import FlightResult, Station, TickReport
@@ -51,11 +56,17 @@ class LiveDashboard:
         self._mission = mission
         self._loop: asyncio.AbstractEventLoop | None = None
         self._latest: TickReport | None = None
+        self._reported_at = 0.0
+        """When the latest report came in (``time.monotonic()``, s)."""
+        self._pacer = FramePacer()
+        self._ages: dict[int, viser.GuiMarkdownHandle] = {}
         self._transitions: queue.SimpleQueue[Transition] = queue.SimpleQueue()
         self._finished: FlightResult | None = None
         self._stop = threading.Event()
         self.frames_drawn = 0
         """How many frames the dashboard thread has drawn (for tests and benchmarks)."""
+        self.ages_s: dict[int, float] = {}
+        """By browser: how far behind the flight the last frame it applied was (s)."""
         self.render_ms: list[float] = []
         """Time to draw each frame (ms), newest last (bounded)."""
 
@@ -93,6 +104,9 @@ class LiveDashboard:
         self._switch.on_click(self._ask_switch)
         self._estop.on_click(lambda _: self._emergency_stop())
         self._escape.on_trigger(lambda _: self._emergency_stop())
+        server.on_client_connect(self._on_client)
+        server.on_client_disconnect(lambda client: self._gone(client.client_id))
+        on_applied(server, self._on_applied)
         station.tick_subscribers.append(self._on_tick)
         station.transition_subscribers.append(self._on_transition)
         self._thread = threading.Thread(target=self._draw_loop, name="dashboard", daemon=True)
@@ -115,7 +129,26 @@ class LiveDashboard:
             self._thread.join(timeout=2.0)
 
     def _on_tick(self, report: TickReport) -> None:
+        self._reported_at = time.monotonic()
         self._latest = report
+
+    # --- the browsers' answers (viser threads) -------------------------------------------
+
+    def _on_client(self, client: viser.ClientHandle) -> None:
+        self._ages[client.client_id] = client.gui.add_markdown("drawn –", order=-0.5)
+
+    def _gone(self, client_id: int) -> None:
+        self._pacer.gone(client_id)
+        self._ages.pop(client_id, None)
+        self.ages_s.pop(client_id, None)
+
+    def _on_applied(self, client_id: int, frame: int) -> None:
+        applied = self._pacer.answered(client_id, frame, time.monotonic())
+        shown = self._ages.get(client_id)
+        if applied is None or shown is None:
+            return
+        self.ages_s[client_id] = applied.age_s
+        shown.content = drawn_behind(applied.age_s)
 
     def _on_transition(self, transition: Transition) -> None:
         self._transitions.put(transition)
@@ -210,14 +243,19 @@ class LiveDashboard:
         next_at = time.perf_counter()
         while not self._stop.is_set():
             self._drain_transitions()
-            report = self._latest
-            if report is not None and (report, self._finished is not None) != drawn:
+            report, reported_at = self._latest, self._reported_at
+            new = report is not None and (report, self._finished is not None) != drawn
+            if new and self._pacer.ready(time.monotonic()):
+                assert report is not None
                 drawn = (report, self._finished is not None)
                 started = time.perf_counter()
                 self._draw(report)
                 self.render_ms.append((time.perf_counter() - started) * 1e3)
                 del self.render_ms[:-1000]
                 self.frames_drawn += 1
+                clients = set(self._server.get_clients())
+                self._pacer.sent(self.frames_drawn, clients, time.monotonic(), reported_at)
+                ask_applied(self._server, self.frames_drawn)
             next_at += period
             self._stop.wait(max(next_at - time.perf_counter(), 0.0))
             next_at = max(next_at, time.perf_counter() - period)

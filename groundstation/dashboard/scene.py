@@ -90,6 +90,9 @@ class Scene:
         self._visibility: dict[str, bool] = {}
         self._cable_look: tuple[int, tuple[int, int, int]] | None = None
         scene = server.scene
+        # Shadow maps cost a software-WebGL browser more than half its frame rate (0.2 → 0.5
+        # pictures a second measured with tools/dashboard_lag.py on a loaded 2-core machine).
+        scene.configure_default_lights(cast_shadow=False)
         self._add_floor(scene, overview)
         self._add_camera(server, overview)
         length, width, height = overview.box_size_m

@@ -15,6 +15,10 @@ one, per server (no module of viser or websockets is modified):
   that hands viser only messages :func:`~.access.check_message` lets through (viser's
   reader calls ``connection.recv()`` for every message, and starts after that callback).
 
+It also carries the live dashboard's frame answers (:mod:`~.pacing`): :func:`ask_applied`
+ends a frame with a localStorage write and read, which the page answers in order with the
+scene updates it has applied, and :func:`on_applied` hands those answers over.
+
 Controls are looked up in viser's handle maps (``_gui_input_handle_from_uuid``,
 ``_command_handle_from_uuid``) of the server and of the sending client. Those names are
 viser's internals: :data:`TESTED_VISER` lists the versions this was tested with, and
@@ -30,6 +34,7 @@ from typing import Any
 
 import msgspec
 import viser
+from viser import _messages
 from websockets.frames import CloseCode
 
 from groundstation.dashboard.access import VIEW_ONLY, check_message, is_operator, origin_allowed
@@ -41,6 +46,37 @@ VIEW_ONLY_NOTICE = (
     "nothing. The operator's address (with `?token=`) is printed by `catenary fly`."
 )
 _INTERNALS = ("_client_connect_cb", "_live_connections", "disconnect_all_clients")
+FRAME_KEY = "catenary-frame"
+"""The localStorage key that carries the number of the last frame a page applied."""
+
+
+def ask_applied(server: viser.ViserServer, frame: int) -> None:
+    """Have every page answer once it has applied everything sent before (frame ``frame``).
+
+    Sent to all pages in order with the scene: write ``frame`` to the page's localStorage,
+    then read it back; the page answers the read with the number of the last frame it
+    applied. Both messages have a fixed redundancy key, so viser keeps only the latest of
+    each (a page that is behind skips the numbers in between, and a new page gets one).
+    """
+    infra = server._websock_server
+    infra.queue_message(_messages.LocalStorageSetItemMessage(key=FRAME_KEY, value=str(frame)))
+    infra.queue_message(
+        _messages.LocalStorageGetItemRequestMessage(key=FRAME_KEY, request_uuid=FRAME_KEY)
+    )
+
+
+def on_applied(server: viser.ViserServer, callback: Callable[[int, int], None]) -> None:
+    """Call ``callback(client_id, frame)`` for each page's answer to :func:`ask_applied`."""
+
+    def answered(client_id: int, message: _messages.LocalStorageGetItemResponseMessage) -> None:
+        value = message.value
+        if message.request_uuid == FRAME_KEY and value is not None and value.isdigit():
+            callback(int(client_id), int(value))
+
+    server._websock_server.register_handler(
+        _messages.LocalStorageGetItemResponseMessage,
+        answered,  # type: ignore[arg-type]
+    )
 
 
 class UntestedViserError(Exception):

@@ -125,8 +125,21 @@ def test_what_a_browser_sends_passes_for_the_operator(check: Callable[..., str |
     assert check(CAMERA) is None
 
 
-def test_without_the_token_only_the_camera_passes(check: Callable[..., str | None]) -> None:
+ANSWER = {
+    "type": "LocalStorageGetItemResponseMessage",
+    "value": "12",
+    "error": None,
+    "request_uuid": "catenary-frame",
+}
+"""A page's answer to the live dashboard's frame request (see pacing)."""
+
+
+def test_without_the_token_only_the_camera_and_frame_answers_pass(
+    check: Callable[..., str | None],
+) -> None:
     assert check(CAMERA, operator=False) is None
+    assert check(ANSWER, operator=False) is None
+    assert check({**ANSWER, "value": None, "error": "blocked"}, operator=False) is None
     assert check(_update("go", value=True), operator=False) == VIEW_ONLY
     assert check({"type": "CommandTriggerMessage", "uuid": "esc"}, operator=False) == VIEW_ONLY
 
@@ -158,6 +171,10 @@ def test_without_the_token_only_the_camera_passes(check: Callable[..., str | Non
         {**CAMERA, "wxyz": [1.0, 0.0, 0.0]},
         {**CAMERA, "image_width": True},
         {key: value for key, value in CAMERA.items() if key != "far"},
+        {**ANSWER, "value": 12},
+        {**ANSWER, "request_uuid": "x" * 65},
+        {**ANSWER, "extra": 1},
+        {key: value for key, value in ANSWER.items() if key != "error"},
         {"uuid": "go"},
         [1, 2],
         "text",
