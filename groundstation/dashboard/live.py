@@ -29,6 +29,7 @@ from groundstation.dashboard.pacing import FramePacer, drawn_behind
 from groundstation.dashboard.panels import LogLine, LogPanel, StatusPanel
 from groundstation.dashboard.plots import PlotHistory, Plots, sample_of
 from groundstation.dashboard.scene import Scene
+from groundstation.dashboard.server import name_page
 from groundstation.dashboard.viser_guard import ask_applied, on_applied
 from groundstation.mission.schema import Mission
 from groundstation.state_machine import State, Transition
@@ -87,6 +88,7 @@ class LiveDashboard:
                 "EMERGENCY STOP", color="red", icon=viser.Icon.ALERT_OCTAGON, hint="Escape key"
             )
         self._status = StatusPanel(gui, overview, "live")
+        name_page(server, f"{overview.mission} · live — catenary")
         with gui.add_folder("Plots"):
             self._plots = Plots(gui)
         self._log = LogPanel(gui)

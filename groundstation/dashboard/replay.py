@@ -32,7 +32,9 @@ from groundstation.dashboard.plots import SAMPLE_PERIOD_S, PlotHistory, Plots, s
 from groundstation.dashboard.scene import Scene
 from groundstation.dashboard.server import (
     DashboardError,
+    arrows_step_time,
     exposure_warning,
+    name_page,
     start_server,
     stop_server,
     url_of,
@@ -52,6 +54,11 @@ WARNING_LEVEL = 3
 _FRESH_S = {"status": 0.5, "/scene": 0.3}
 """How old a message may be and still be shown; per-tick topics 0.1 s."""
 _TICK_FRESH_S = 0.1
+MARK_GAP = 0.005
+"""A phase change closer than this fraction of the timeline to the last mark shown gets none."""
+LABEL_GAP = 0.06
+"""A step number closer than this fraction of the timeline to the last one shown is left off
+(a step number is about 1/20 of the slider's width: closer, they overlap)."""
 _PLOT_TOPICS = (
     "/box/state",
     "/box/desired",
@@ -165,6 +172,32 @@ class TimelineMark:
     label: str | None
 
 
+SliderMark = float | tuple[float, str]
+
+
+def slider_marks(marks: list[TimelineMark], start_s: float, end_s: float) -> tuple[SliderMark, ...]:
+    """The timeline's marks as the slider shows them, readable however long the log.
+
+    Marks that would sit on top of the last one shown are left out, and step numbers that
+    would overlap the last number shown lose their number (each keeps its mark).
+    """
+    span = max(end_s - start_s, 1e-9)
+    shown: list[SliderMark] = []
+    last_mark = last_label = -math.inf
+    for mark in marks:
+        at = (mark.time_s - start_s) / span
+        if at - last_mark < MARK_GAP:
+            continue
+        last_mark = at
+        value = round(mark.time_s, 2)
+        if mark.label is not None and at - last_label >= LABEL_GAP:
+            last_label = at
+            shown.append((value, mark.label))
+        else:
+            shown.append(value)
+    return tuple(shown)
+
+
 class ReplayModel:
     """A flight log as dashboard frames at any time (not thread-safe: one user thread).
 
@@ -269,11 +302,10 @@ class ReplayDashboard:
         """The frame last drawn (safe to read from other threads; the model is not)."""
         gui = server.gui
         self.scene = Scene(server, model.overview)
+        name_page(server, f"{model.overview.mission} · replay — catenary")
+        arrows_step_time(server)
         with gui.add_folder("Replay"):
-            marks = tuple(
-                (round(m.time_s, 2), m.label) if m.label else round(m.time_s, 2)
-                for m in model.marks
-            )
+            marks = slider_marks(model.marks, model.start_s, model.end_s)
             self._slider = gui.add_slider(
                 "Time (s)",
                 min=round(model.start_s, 2),

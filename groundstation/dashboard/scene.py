@@ -205,9 +205,10 @@ class Scene:
             )
 
     def clear_trails(self) -> None:
-        """Forget the trails (after a jump in time: a replay seek)."""
-        for trail in self._trails.values():
+        """Forget the trails and stop drawing them (after a jump in time: a replay seek)."""
+        for name, trail in self._trails.items():
             trail.clear()
+            self._visible(self.trails[name], False)
 
     def show(self, frame: DashboardFrame) -> None:
         """Move everything to one frame.

@@ -13,11 +13,17 @@ from __future__ import annotations
 
 import contextlib
 import io
+import json
 import socket
 
 import viser
 
-from groundstation.dashboard.viser_guard import ClientGuard, UntestedViserError, check_viser
+from groundstation.dashboard.viser_guard import (
+    ClientGuard,
+    UntestedViserError,
+    check_viser,
+    run_in_pages,
+)
 from groundstation.exposure import exposure_warning as _exposure_warning
 from groundstation.exposure import is_loopback as is_loopback
 
@@ -97,6 +103,32 @@ def start_server(
         show_share_button=False, show_logo=False, control_width="large", dark_mode=False
     )
     return server
+
+
+def name_page(server: viser.ViserServer, title: str) -> None:
+    """Give every page of the server this title (viser's page is titled "Viser")."""
+    run_in_pages(server, f"document.title = {json.dumps(title, ensure_ascii=False)};")
+
+
+_ARROWS_STEP_TIME = """
+if (!window.catenaryArrows) {
+  window.catenaryArrows = true;
+  document.documentElement.addEventListener("keydown", (event) => {
+    const form = event.target instanceof HTMLElement
+      && event.target.closest("input, textarea, select, [contenteditable]");
+    if ((event.code === "ArrowLeft" || event.code === "ArrowRight") && !form) {
+      event.stopPropagation();
+    }
+  });
+}
+"""
+"""viser's camera turns on the arrow keys (a listener on the document); the page's hotkeys
+listen on its root element, one step before: stopped there, ← / → reach the hotkeys only."""
+
+
+def arrows_step_time(server: viser.ViserServer) -> None:
+    """Keep ← / → off viser's camera, for the replay's time steps."""
+    run_in_pages(server, _ARROWS_STEP_TIME)
 
 
 def stop_server(server: viser.ViserServer) -> None:

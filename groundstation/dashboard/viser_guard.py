@@ -65,6 +65,12 @@ def ask_applied(server: viser.ViserServer, frame: int) -> None:
     )
 
 
+def run_in_pages(server: viser.ViserServer, source: str) -> None:
+    """Run JavaScript ``source`` in every page, now and in each page that connects later
+    (viser keeps the message with the scene it sends a new page)."""
+    server._websock_server.queue_message(_messages.RunJavascriptMessage(source=source))
+
+
 def on_applied(server: viser.ViserServer, callback: Callable[[int, int], None]) -> None:
     """Call ``callback(client_id, frame)`` for each page's answer to :func:`ask_applied`."""
 
