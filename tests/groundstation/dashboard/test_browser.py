@@ -82,13 +82,18 @@ def _scene_shot(page: Any) -> bytes:
 # --- live ------------------------------------------------------------------------------------
 
 
-def test_page_loads_offline_and_the_scene_holds_quads_box_and_cable(page: Any) -> None:
+def test_page_loads_offline_shows_its_age_and_the_scene_holds_quads_box_and_cable(
+    page: Any,
+) -> None:
     flight = LiveFlight("hover", wait_for_start=True)
     try:
         _open(page, flight.url, "waiting")
         origin = f"http://127.0.0.1:{flight.port}/"
         external = [url for url in page.requests if not url.startswith((origin, "blob:", "data:"))]
         assert external == [], f"the page fetched from outside: {external}"
+        # The page is told how far behind the flight it draws, and titled with the mission.
+        page.get_by_text("behind the flight").first.wait_for(timeout=CONNECT_S * 1000)
+        page.wait_for_function("document.title === 'hover · live — catenary'")
         # Freeze the picture, then hide one object at a time: each must have been drawn.
         flight.dashboard.close()
         scene = flight.dashboard.scene
@@ -182,6 +187,21 @@ def test_escape_key_is_the_emergency_stop(page: Any) -> None:
 # --- replay ----------------------------------------------------------------------------------
 
 
+def _camera(server: Any) -> tuple[float, ...]:
+    """Where the page's camera is, as it last told the server."""
+    (client,) = server.get_clients().values()
+    return tuple(float(v) for v in (*client.camera.position, *client.camera.look_at))
+
+
+def _hold(page: Any, key: str) -> None:
+    """Hold ``key`` down while the page draws a few pictures (viser moves its camera while a
+    camera key is held, a little each picture)."""
+    page.keyboard.down(key)
+    for _ in range(3):
+        page.evaluate("() => new Promise((r) => requestAnimationFrame(() => r()))")
+    page.keyboard.up(key)
+
+
 @pytest.fixture(scope="module")
 def hover_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("replay") / "hover.mcap"
@@ -244,13 +264,18 @@ def test_replay_slider_and_keys_move_the_scene(page: Any, hover_log: Path) -> No
                 assert drawn == pytest.approx(tuple(quad.position), abs=1e-6)
             assert changed_pixels(before, _scene_shot(page)) > 100
 
-            # Arrow keys step by 0.1 s; Space plays.
+            # Arrow keys step by 0.1 s and leave the camera alone; Space plays.
+            page.wait_for_function("document.title === 'hover · replay — catenary'")
             page.mouse.click(400, 450)
             at = shown_time()
-            page.keyboard.press("ArrowRight")
+            camera = _camera(server)
+            _hold(page, "ArrowRight")
             wait_until(lambda: abs(shown_time() - (at + 0.1)) < 0.011, 5.0, "a step forward")
-            page.keyboard.press("ArrowLeft")
+            _hold(page, "ArrowLeft")
             wait_until(lambda: abs(shown_time() - at) < 0.011, 5.0, "a step back")
+            assert _camera(server) == pytest.approx(camera), "an arrow key moved the camera"
+            _hold(page, "KeyD")  # viser's own camera key: the check above can see a move
+            wait_until(lambda: _camera(server) != pytest.approx(camera), 10.0, "a camera move")
             page.keyboard.press("Space")
             wait_until(lambda: dashboard.playing, 5.0, "play")
             page.wait_for_timeout(1500)
