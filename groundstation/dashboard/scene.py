@@ -90,6 +90,9 @@ class Scene:
         self._visibility: dict[str, bool] = {}
         self._cable_look: tuple[int, tuple[int, int, int]] | None = None
         scene = server.scene
+        # Shadow maps cost a software-WebGL browser more than half its frame rate (0.2 → 0.5
+        # pictures a second measured with tools/dashboard_lag.py on a loaded 2-core machine).
+        scene.configure_default_lights(cast_shadow=False)
         self._add_floor(scene, overview)
         self._add_camera(server, overview)
         length, width, height = overview.box_size_m
@@ -202,9 +205,10 @@ class Scene:
             )
 
     def clear_trails(self) -> None:
-        """Forget the trails (after a jump in time: a replay seek)."""
-        for trail in self._trails.values():
+        """Forget the trails and stop drawing them (after a jump in time: a replay seek)."""
+        for name, trail in self._trails.items():
             trail.clear()
+            self._visible(self.trails[name], False)
 
     def show(self, frame: DashboardFrame) -> None:
         """Move everything to one frame.
