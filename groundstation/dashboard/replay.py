@@ -85,8 +85,11 @@ def _xyzw(record: dict[str, float]) -> np.ndarray:
     return np.array([record["x"], record["y"], record["z"], record["w"]], dtype=float)
 
 
-def frame_of_messages(latest: dict[str, LoggedMessage], time_s: float) -> DashboardFrame:
-    """The frame a log shows at ``time_s``, from the latest message of each topic by then.
+def frame_of_messages(
+    latest: dict[str, LoggedMessage], time_s: float, flight_start_s: float = math.nan
+) -> DashboardFrame:
+    """The frame a log shows at ``time_s``, from the latest message of each topic by then
+    (its flight time counted from ``flight_start_s``, the log's flight start).
 
     A message older than its topic's rate allows (0.1 s for per-tick topics) is not shown:
     a body mocap lost, or a desired box reference that ended, disappears as it did live.
@@ -144,6 +147,8 @@ def frame_of_messages(latest: dict[str, LoggedMessage], time_s: float) -> Dashbo
         desired=None if desired is None else (_vector(desired["position"]), desired["yaw"]),
         cable=_cable_of(fresh("/scene")),
         compute_ms=math.nan if tick is None else float(tick["compute_ms"]),
+        flight_time_s=time_s - flight_start_s if time_s >= flight_start_s else math.nan,
+        faces_rolled=0 if box is None else int(box.get("faces", 0)),
     )
 
 
@@ -222,8 +227,12 @@ class ReplayModel:
             raise ReplayError(f"{log.path}: no messages to replay")
         self.mission = mission.mission
         self.overview: Overview = overview_of(self.mission, build_plan(self.mission))
-        self.start_s, self.end_s = log.start_s, log.end_s
+        # The timeline is the flight's: from its start (the wait on the ground is not replayed).
+        start = log.flight_start_s
+        self.start_s = start if start < log.end_s else log.start_s
+        self.end_s = log.end_s
         self._source = ReplaySource(log)
+        self._source.seek(self.start_s)
         self.marks = self._marks()
         self.lines = [
             LogLine(m.time_s, str(m.data.get("message", "")), m.data.get("level", 0) >= 3)
@@ -249,7 +258,7 @@ class ReplayModel:
             latest[message.topic] = message
             # /station/tick is a tick's last message: the row has the whole tick.
             if message.topic == "/station/tick" and message.time_s >= next_s:
-                history.add(sample_of(frame_of_messages(latest, message.time_s)))
+                history.add(sample_of(frame_of_messages(latest, message.time_s, self.start_s)))
                 next_s = message.time_s + SAMPLE_PERIOD_S
         return history
 
@@ -271,7 +280,7 @@ class ReplayModel:
 
     def frame(self) -> DashboardFrame:
         """What the dashboard shows at the current time."""
-        return frame_of_messages(self._latest, self._source.time_s)
+        return frame_of_messages(self._latest, self._source.time_s, self.start_s)
 
     def lines_near(self, time_s: float) -> list[LogLine]:
         """The log lines from a little before ``time_s`` to a little after."""

@@ -11,6 +11,7 @@ import pytest
 from mcap.reader import make_reader
 
 from drivers.sim import SimBackend
+from groundstation.dashboard.replay import ReplayModel
 from groundstation.flight import open_log
 from groundstation.logs.info import format_info, log_info
 from groundstation.logs.reader import FlightLog
@@ -109,3 +110,6 @@ def test_a_wait_for_start_is_logged_but_counts_in_no_figure(tmp_path: Path) -> N
     assert f"{info.duration_s:.1f} s of flight" in text and "before the flight: 3.0 s" in text
     with FlightLog(log_path) as log:
         assert log.flight_start_s - log.start_s == pytest.approx(wait_s, abs=0.02)
+        replay = ReplayModel(log)  # its timeline is the flight's
+        assert replay.start_s == log.flight_start_s
+        assert replay.frame().flight_time_s == 0.0
