@@ -11,43 +11,23 @@ import signal
 import subprocess
 import sys
 from asyncio.selector_events import BaseSelectorEventLoop
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from groundstation import interrupts
-from groundstation.cli import main
 from groundstation.flight import ProgressPrinter, new_loop
 from groundstation.output import EXIT_BROKEN_PIPE
 from groundstation.state_machine import State
 from groundstation.station import TickReport
 from groundstation.types import MocapFrame, Pose
+from tests.groundstation.cli_support import _signal_handlers_back, run  # noqa: F401
 from tests.groundstation.dashboard.browser_support import free_port
 
 ROOT = Path(__file__).resolve().parents[2]
 CATENARY = [sys.executable, "-m", "groundstation.cli"]
 MCAP_MAGIC = b"\x89MCAP0\r\n"  # the MCAP specification's first bytes of a file
-
-
-@pytest.fixture(autouse=True)
-def _signal_handlers_back() -> Iterator[None]:
-    """main() takes over SIGINT and SIGTERM; give pytest its own back."""
-    saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
-    yield
-    for sig, handler in saved.items():
-        signal.signal(sig, handler)
-
-
-def run(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
-    """Exit code, stdout and stderr of ``catenary ARGV`` in this process."""
-    try:
-        code = main(argv)
-    except SystemExit as exit_:
-        code = int(exit_.code or 0)
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 @pytest.mark.parametrize(
