@@ -44,13 +44,17 @@ def _list_commands(parser: argparse.ArgumentParser, _args: argparse.Namespace) -
 
 
 def _is_flight_log(path: Path) -> bool:
-    """A file named ``*.mcap`` or starting with MCAP's magic bytes (unreadable: no)."""
+    """A file named ``*.mcap`` or a regular file starting with MCAP's magic bytes (unreadable:
+    no). Only a regular file is opened: a FIFO would block (the loader refuses it in words)."""
+    if path.suffix == ".mcap":
+        return True
     try:
+        if not path.is_file():
+            return False
         with path.open("rb") as file:
-            head = file.read(len(MCAP_MAGIC))
+            return file.read(len(MCAP_MAGIC)) == MCAP_MAGIC
     except OSError:
         return False
-    return path.suffix == ".mcap" or head == MCAP_MAGIC
 
 
 def _check_mission_file(args: argparse.Namespace) -> None:

@@ -335,7 +335,15 @@ class Station:
             tip = None if math.isnan(tilt) else tilt
             self.recorder.add_tick(self._flight_time(now), ms, missed, step, box_tilt=tip)
             if not armed:
-                self._emit(Transition(now, step, action, State.DONE, "landed and disarmed"))
+                unreachable = [
+                    name for name, st in statuses.items() if st.link is not LinkState.CONNECTED
+                ]
+                if not unreachable:
+                    self._emit(Transition(now, step, action, State.DONE, "landed and disarmed"))
+                    return
+                words = f"landed; {', '.join(unreachable)} not disarmed: its link is lost — "
+                words += "disarm it by hand before approaching"
+                self._emit(Transition(now, step, action, State.DONE, words, True))
                 return
             if now > deadline:
                 words = f"{', '.join(armed)} still reports armed {DISARM_TIMEOUT_S:.0f} s after "

@@ -129,6 +129,10 @@ def test_lost_link_lands_the_other_vehicle() -> None:
     assert "cf2" in flight.result.reason
     assert flight.truth.vehicles["cf1"].position[2] < 0.1
     assert not flight.backend.lab.vehicle("cf1").status.flying
+    assert not flight.backend.lab.vehicle("cf1").status.armed  # disarmed once landed
+    # The vehicle the station cannot reach is not said to be disarmed.
+    last = flight.transitions[-1]
+    assert last.warning and last.reason.startswith("landed; cf2 not disarmed: its link is lost")
 
 
 def test_stop_request_lands_before_returning() -> None:

@@ -412,10 +412,13 @@ def test_land_from_the_dashboard_mid_drag() -> None:
     assert max(sink) < 0.6
     assert max(heights(flight.truth)) < ON_FLOOR_M
     assert not any(status.locked for status in flight.final_status.values())
-    # From the abort on, the reports say so: landing, no reference to track.
+    # From the abort on, the reports say so: landing, no reference to track; then, landed,
+    # the ticks on the ground until the vehicles report themselves disarmed.
     ending = [r for r in flight.reports if r.frame.time_s >= aborting[0].time_s]
-    assert ending and all(r.state == "landing" and r.desired_box is None for r in ending)
-    assert not any(r.in_contact for r in ending)
+    landing = [r for r in ending if r.state != "done"]
+    assert landing and all(r.state == "landing" and r.desired_box is None for r in landing)
+    assert ending[len(landing) :] and all(r.state == "done" for r in ending[len(landing) :])
+    assert not any(r.in_contact or r.desired_box is not None for r in ending)
 
 
 def test_emergency_stop_mid_flight_cuts_the_motors() -> None:
