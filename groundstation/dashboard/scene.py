@@ -18,8 +18,6 @@ from groundstation.dashboard.model import DashboardFrame, Overview
 from groundstation.types import VEHICLES
 
 TRAIL_S = 3.0
-TRAIL_EVERY = 3
-"""Redraw the trails every this many frames (10 Hz at 30 frames a second)."""
 TENSION_SCALE_N = 0.1
 """Tension at which the cable's colour is halfway from slack blue to taut red."""
 
@@ -86,7 +84,6 @@ class Scene:
         self._trails: dict[str, deque[tuple[float, np.ndarray]]] = {
             name: deque() for name in (*VEHICLES, "box")
         }
-        self._shown = 0
         self._visibility: dict[str, bool] = {}
         self._cable_look: tuple[int, tuple[int, int, int]] | None = None
         scene = server.scene
@@ -213,10 +210,10 @@ class Scene:
     def show(self, frame: DashboardFrame) -> None:
         """Move everything to one frame.
 
-        Every property set is a message to each browser, so only what changed is set, and
-        the trails are redrawn every :data:`TRAIL_EVERY` frames.
+        Every property set is a message to each browser, so only what changed is set. The
+        trails are redrawn with everything else: drawn less often, their ends trailed the
+        quads by up to that many frames (seconds, once frames are paced by a slow browser).
         """
-        self._shown += 1
         with self._server.atomic():
             for name in VEHICLES:
                 quad = frame.quads.get(name)
@@ -250,14 +247,13 @@ class Scene:
             self._visible(self.contacts, touching)
             if touching:
                 self.contacts.points = cable.contacts.astype(np.float32)  # type: ignore[union-attr]
-            if self._shown % TRAIL_EVERY == 0:
-                for name, trail in self._trails.items():
-                    handle = self.trails[name]
-                    self._visible(handle, len(trail) >= 2)
-                    if len(trail) >= 2:
-                        points = polyline_segments(np.array([p for _, p in trail]))
-                        handle.colors = _colors(_TRAIL_COLORS[name], points.shape)
-                        handle.points = points.astype(np.float32)
+            for name, trail in self._trails.items():
+                handle = self.trails[name]
+                self._visible(handle, len(trail) >= 2)
+                if len(trail) >= 2:
+                    points = polyline_segments(np.array([p for _, p in trail]))
+                    handle.colors = _colors(_TRAIL_COLORS[name], points.shape)
+                    handle.points = points.astype(np.float32)
 
     def _visible(self, handle: viser.SceneNodeHandle, visible: bool) -> None:
         if self._visibility.get(handle.name) != visible:

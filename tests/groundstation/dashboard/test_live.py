@@ -161,6 +161,19 @@ def test_a_report_moves_the_quads_the_box_and_the_cable(live: Live) -> None:
     assert not scene.contacts.visible
 
 
+def test_the_trails_end_where_the_quads_and_the_box_are_drawn(live: Live) -> None:
+    """Every element of a frame is drawn from its report: the trails too, each frame."""
+    first = _report(time_s=5.0)
+    moved = {"cf1": (-0.1, 0.05, 0.7), "cf2": (0.5, -0.05, 0.7), "box": (1.6, 1.5, 0.0775)}
+    second = _report(time_s=5.1, poses={name: _pose(at) for name, at in moved.items()})
+    live.dashboard._draw(first)
+    live.dashboard._draw(second)
+    for name, at in moved.items():
+        trail = live.dashboard.scene.trails[name]
+        assert trail.visible
+        np.testing.assert_allclose(np.asarray(trail.points)[-1, 1], at, atol=1e-6)
+
+
 def test_a_pressed_cable_shows_its_contacts(live: Live) -> None:
     live.dashboard._draw(_report(action="drag", state="action", in_contact=True))
     scene = live.dashboard.scene
