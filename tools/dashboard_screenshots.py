@@ -40,6 +40,17 @@ def _shoot(page: sync_api.Page, path: Path) -> None:
     print(path)
 
 
+def _wait_for_flight_time(page: sync_api.Page, time_s: float) -> None:
+    """Wait until the page's Flight panel shows ``time_s`` or later (the page, not this
+    script's clock: a page loading on a busy machine starts the flight seconds late)."""
+    page.wait_for_function(
+        "(at) => { const m = document.body.innerText.match(/Time\\s+([0-9.]+) s/);"
+        " return m !== null && parseFloat(m[1]) >= at; }",
+        arg=time_s,
+        timeout=120_000,
+    )
+
+
 def main() -> None:
     out = Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT / "docs"
     log = Path(tempfile.mkdtemp()) / "drag.mcap"
@@ -57,10 +68,9 @@ def main() -> None:
             executable_path=chromium_path(), headless=True, args=CHROMIUM_FLAGS
         )
         page = browser.new_page(viewport=VIEWPORT)
-        started = time.monotonic()
         page.goto(url)
         page.get_by_text("live").first.wait_for(timeout=30_000)
-        time.sleep(max(SHOOT_AT_S - (time.monotonic() - started), 0.0))
+        _wait_for_flight_time(page, SHOOT_AT_S)
         _shoot(page, out / "dashboard-live.png")
         fly.wait(timeout=120)
         replay = subprocess.Popen(
