@@ -279,8 +279,9 @@ class Station:
             sent = self._execute(command)
             self.fleet.forward_mocap(frame)
             compute_ms = (time.perf_counter() - started) * 1e3
-            self._record_tick(frame, runner, index, compute_ms, missed)
-            self._publish(frame, runner, sent, statuses, compute_ms, ending, missed)
+            tip = self._tip(runner)  # once a tick: the recorder and the subscribers share it
+            self._record_tick(frame, runner, index, compute_ms, missed, tip[0])
+            self._publish(frame, runner, sent, statuses, compute_ms, ending, missed, tip)
             if abort_until is not None:
                 if now >= abort_until:
                     break
@@ -331,7 +332,7 @@ class Station:
             self._publish_ground(frame, started, statuses, State.DONE, missed, step)
             # Still the flight (the vehicles were armed): counted like its other ticks.
             ms = (time.perf_counter() - started) * 1e3
-            tilt = self._tip(None)[0]
+            tilt = self._tip(None)[0]  # cheap on the ground: no face is being tipped
             tip = None if math.isnan(tilt) else tilt
             self.recorder.add_tick(self._flight_time(now), ms, missed, step, box_tilt=tip)
             if not armed:
@@ -578,6 +579,7 @@ class Station:
         compute_ms: float,
         ending: State | None,
         missed: int,
+        tip: tuple[float, float],
     ) -> None:
         """Publish a flying tick; once aborting, its state is ``ending`` and no reference."""
         aborting = ending is not None
@@ -595,7 +597,7 @@ class Station:
             not aborting and runner.state in (State.INITIAL_CONTACT, State.ACTION),
             self._tensions(statuses),
             self.held,
-            *self._tip(runner),
+            *tip,
             self._faces_before + runner.faces_rolled,
             missed,
             self.flight_start_s,
@@ -674,13 +676,18 @@ class Station:
         return missed
 
     def _record_tick(
-        self, frame: MocapFrame, runner: StepRunner, index: int, ms: float, missed: int
+        self,
+        frame: MocapFrame,
+        runner: StepRunner,
+        index: int,
+        ms: float,
+        missed: int,
+        tip_rad: float,
     ) -> None:
         desired = runner.desired_box()
         box = self.estimator.box(frame.time_s)
         flight_time_s = self._flight_time(frame.time_s)
-        reported = self._tip(runner)[0]
-        tip = None if math.isnan(reported) else reported
+        tip = None if math.isnan(tip_rad) else tip_rad
         if desired is not None and box is not None:
             self.recorder.add_tick(
                 flight_time_s,

@@ -73,6 +73,7 @@ class _Track:
         yaw_rad: yaw of each sample (rad).
         tilt_rad: tip angle of each sample (rad): ``tip`` where the log has it (nan while
             unknown), ``tilt`` in logs older than it.
+        wanted: the track of /box/desired, whose tip is the profile's (no raw tilt there).
     """
 
     times_s: array = field(default_factory=lambda: array("d"))
@@ -81,6 +82,7 @@ class _Track:
     )
     yaw_rad: array = field(default_factory=lambda: array("d"))
     tilt_rad: array = field(default_factory=lambda: array("d"))
+    wanted: bool = False
 
     def append(self, time_s: float, data: dict) -> None:
         """Add one message's sample."""
@@ -90,7 +92,10 @@ class _Track:
         for axis, values in enumerate(self.position_m):
             values.append(_float(position[axis]) if valid else np.nan)
         self.yaw_rad.append(_float(data.get("yaw")))
-        self.tilt_rad.append(_float(_tip(data)))
+        # The tip where the log has it (absent while unknown; on /box/desired only while a roll
+        # tips a face); the raw tilt of /box/state in logs older than the tip and faces fields.
+        tip = data.get("tip") if self.wanted or "faces" in data else data.get("tilt")
+        self.tilt_rad.append(_float(tip))
 
     @property
     def times(self) -> np.ndarray:
@@ -100,14 +105,6 @@ class _Track:
     def axis(self, index: int) -> np.ndarray:
         """Positions along world axis ``index`` (0 x, 1 y, 2 z) as an array (m)."""
         return np.asarray(self.position_m[index])
-
-
-def _tip(data: dict) -> object:
-    """A box record's tip: ``tip`` in logs that have it (absent while unknown, and on
-    /box/desired outside rolls), the raw ``tilt`` of /box/state in older logs."""
-    if "faces" in data or "tip" in data:
-        return data.get("tip")
-    return data.get("tilt") if data.get("velocity") != [0.0, 0.0, 0.0] else None
 
 
 def _float(value: object) -> float:
@@ -152,7 +149,7 @@ def write_report(log_path: str | Path, out_dir: str | Path) -> list[Path]:
     """
     with FlightLog(log_path) as log:
         metrics = metrics_from_log(log)
-        tracks = {name: _Track() for name in _TRACKS.values()}
+        tracks = {name: _Track(wanted=name == "desired") for name in _TRACKS.values()}
         origin_s = log.flight_start_s
         for message in log.messages(tuple(_TRACKS), start_s=origin_s):
             tracks[_TRACKS[message.topic]].append(message.time_s, message.data)
