@@ -20,7 +20,15 @@ CABLE_SAMPLES = 24
 FLOOR_Z_M = 0.003
 """A cable on the floor is drawn this high, just above the floor's surface."""
 
+TENSION_SCALE_N = 0.1
+"""Cable tension at which a drawn cable's colour is halfway from slack to taut."""
+
 CableKind = Literal["catenary", "taut", "contact"]
+
+
+def tension_fraction(tension_n: float) -> float:
+    """How taut a cable is drawn, 0 (slack) to 1 (taut, or unbounded), for its colour."""
+    return tension_n / (tension_n + TENSION_SCALE_N) if math.isfinite(tension_n) else 1.0
 
 
 @dataclass(frozen=True, slots=True, eq=False)

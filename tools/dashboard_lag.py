@@ -26,6 +26,7 @@ from playwright import sync_api
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from groundstation.cable_shape import CABLE_SAMPLES  # noqa: E402
 from groundstation.dashboard.model import DashboardFrame  # noqa: E402
 from tests.groundstation.dashboard.browser_support import (  # noqa: E402
     CHROMIUM_FLAGS,
@@ -43,7 +44,8 @@ __THREE_DEVTOOLS__.addEventListener("observe", (e) => {
   if (e.detail && e.detail.isScene) window.__scenes.push(e.detail);
 });
 """
-READ = """() => {
+READ = """window.__read = () => {
+  const CABLE_BONES = CABLE_SAMPLES;
   const scene = window.__scenes.reduce((a, b) => (a.children.length >= b.children.length ? a : b));
   scene.updateMatrixWorld(true);
   const quads = [], cables = [];
@@ -60,16 +62,28 @@ READ = """() => {
     }
     if (o.type === "LineSegments2" && o.material.worldUnits && o.visible) {
       const s = o.geometry.attributes.instanceStart, e = o.geometry.attributes.instanceEnd;
-      const n = s.count;
+      const last = s.count - 1;
       cable = o;
-      const last = n - 1;
       cables.push([[s.getX(0), s.getY(0), s.getZ(0)], [e.getX(last), e.getY(last), e.getZ(last)]]);
+    }
+    // The cable: the one skinned tube whose bones are not parked far below the floor.
+    if (o.isSkinnedMesh && o.visible && o.skeleton.bones.length === CABLE_BONES) {
+      const bones = o.skeleton.bones;
+      const first = bones[0].getWorldPosition(bones[0].position.clone());
+      const last = bones[bones.length - 1].getWorldPosition(bones[0].position.clone());
+      const world = o.parent;
+      const a = world.worldToLocal(first), b = world.worldToLocal(last);
+      if (a.z > -100) { cable = o; cables.push([a.toArray(), b.toArray()]); }
     }
   });
   // In the frame of the cable's node (viser's world: three.js' is turned to be y-up).
   const world = cable ? cable.parent : scene;
   return { quads: quads.map((p) => world.worldToLocal(p).toArray()), cables };
-}"""
+};
+// What each picture draws, read as the renderer starts drawing it.
+const scene = window.__scenes.reduce((a, b) => (a.children.length >= b.children.length ? a : b));
+scene.onBeforeRender = () => { window.__drawn = window.__read(); };
+""".replace("CABLE_SAMPLES", str(CABLE_SAMPLES))
 
 
 class Recorder:
@@ -128,13 +142,15 @@ def main() -> None:
             page.add_init_script(INIT)
             page.goto(flight.url)
             page.get_by_text("live").first.wait_for(timeout=30_000)
+            page.evaluate(READ)
             end = time.monotonic() + seconds
             drawn_before = flight.dashboard.frames_drawn
             page_before = page.evaluate("window.__frames")
             while time.monotonic() < end:
-                drawn = page.evaluate(READ)
+                time.sleep(0.1)
+                drawn = page.evaluate("window.__drawn || null")
                 frames = recorder.snapshot()
-                if not frames or len(drawn["quads"]) != 2 or not drawn["cables"]:
+                if not drawn or not frames or len(drawn["quads"]) != 2 or not drawn["cables"]:
                     continue
                 newest = latest[0]
                 quads = np.array(sorted(drawn["quads"]))
@@ -146,7 +162,6 @@ def main() -> None:
                     cable_age.append(newest - t_cable)
                 if t_quads is not None and t_cable is not None:
                     cable_lag.append(t_quads - t_cable)
-                time.sleep(0.1)
             rate = (flight.dashboard.frames_drawn - drawn_before) / seconds
             page_rate = (page.evaluate("window.__frames") - page_before) / seconds
             browser.close()

@@ -28,7 +28,7 @@ from groundstation.dashboard.model import frame_of_report, overview_of
 from groundstation.dashboard.pacing import FramePacer, drawn_behind
 from groundstation.dashboard.panels import LogLine, LogPanel, StatusPanel
 from groundstation.dashboard.plots import PlotHistory, Plots, sample_of
-from groundstation.dashboard.scene import Scene
+from groundstation.dashboard.scene import Scene, aim_camera
 from groundstation.dashboard.server import name_page
 from groundstation.dashboard.viser_guard import ask_applied, on_applied
 from groundstation.mission.schema import Mission
@@ -74,6 +74,7 @@ class LiveDashboard:
         overview = overview_of(mission, station.plan)
         gui = server.gui
         self._history = PlotHistory()
+        aim_camera(server, overview)
         self.scene = Scene(server, overview)
         with gui.add_folder("Controls"):
             self._start = gui.add_button(

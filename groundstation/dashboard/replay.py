@@ -2,9 +2,9 @@
 
 :class:`ReplayModel` turns a flight log into dashboard frames at any time (no browser
 involved: the tests drive it directly); :class:`ReplayDashboard` puts it on a viser server
-with a timeline — a slider with marks at the phase changes, play/pause (Space), speed
-0.1×–5×, step back/forward (arrow keys) — and the log lines near the current time. Nothing
-in a replay commands a vehicle.
+and gives each page that opens it a :class:`ReplayTab` with a timeline of its own — a slider
+with marks at the phase changes, play/pause (Space), speed 0.1×–5×, step back/forward (arrow
+keys) — and the log lines near the current time. Nothing in a replay commands a vehicle.
 
 The scene's fixed parts come from the mission file stored in the log, so a replay draws the
 floor, fence and paths exactly as the live dashboard did.
@@ -19,6 +19,7 @@ import signal
 import sys
 import threading
 import time
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -29,7 +30,7 @@ from groundstation.cable_shape import CableShape
 from groundstation.dashboard.model import DashboardFrame, Overview, QuadView, overview_of
 from groundstation.dashboard.panels import LogLine, LogPanel, StatusPanel
 from groundstation.dashboard.plots import SAMPLE_PERIOD_S, PlotHistory, Plots, sample_of
-from groundstation.dashboard.scene import Scene
+from groundstation.dashboard.scene import Scene, aim_camera
 from groundstation.dashboard.server import (
     DashboardError,
     arrows_step_time,
@@ -208,14 +209,24 @@ class ReplayModel:
 
     Args:
         log: the open flight log.
+        shared: a model of the same log whose whole-log figures (mission, marks, lines, plot
+            history) this one reuses; see :meth:`another`.
 
     Raises:
         ReplayError: the log holds no mission file or no messages.
         LogReadError: the file cannot be read.
     """
 
-    def __init__(self, log: FlightLog) -> None:
+    def __init__(self, log: FlightLog, shared: ReplayModel | None = None) -> None:
         self.log = log
+        if shared is not None:  # the same log's figures, a time of its own
+            self.mission, self.overview = shared.mission, shared.overview
+            self.start_s, self.end_s = shared.start_s, shared.end_s
+            self.marks, self.lines, self.history = shared.marks, shared.lines, shared.history
+            self._source = ReplaySource(log)
+            self._source.seek(self.start_s)
+            self._latest: dict[str, LoggedMessage] = self._source.state_at(self.start_s)
+            return
         text = log.attachment("mission.yaml")
         if text is None:
             raise ReplayError(f"{log.path}: no mission.yaml attached: not a catenary flight log")
@@ -239,7 +250,20 @@ class ReplayModel:
             for m in log.messages(["/log"])
         ]
         self.history = self._plot_history()
-        self._latest: dict[str, LoggedMessage] = self._source.state_at(self.start_s)
+        self._latest = self._source.state_at(self.start_s)
+
+    def another(self) -> ReplayModel:
+        """A model of the same log with a time of its own, reading through its own handle
+        of the file (close it with :meth:`close`); the figures of the whole log are shared.
+
+        Raises:
+            LogReadError: the file cannot be opened again.
+        """
+        return ReplayModel(FlightLog(self.log.path), self)
+
+    def close(self) -> None:
+        """Close the log this model reads."""
+        self.log.close()
 
     def _marks(self) -> list[TimelineMark]:
         marks, last_step = [], None
@@ -291,28 +315,26 @@ class ReplayModel:
         ][-12:]
 
 
-class ReplayDashboard:
-    """A replay on a viser server; :meth:`run` serves until :meth:`stop`."""
+class ReplayTab:
+    """One page's replay: its own timeline, controls, scene and time (not thread-safe: the
+    player thread steps it, viser's threads only queue requests).
 
-    def __init__(
-        self,
-        server: viser.ViserServer,
-        model: ReplayModel,
-        stopped: threading.Event | None = None,
-    ) -> None:
-        self._server = server
+    Args:
+        client: the page.
+        model: a model of its own (:meth:`ReplayModel.another`), closed with the tab.
+    """
+
+    def __init__(self, client: viser.ClientHandle, model: ReplayModel) -> None:
+        self.client = client
         self.model = model
         self._requests: queue.SimpleQueue[tuple[str, float]] = queue.SimpleQueue()
-        self._stopped = stopped or threading.Event()
         self.playing = False
         self.speed = 1.0
         self.frames_drawn = 0
         self.shown: DashboardFrame | None = None
         """The frame last drawn (safe to read from other threads; the model is not)."""
-        gui = server.gui
-        self.scene = Scene(server, model.overview)
-        name_page(server, f"{model.overview.mission} · replay — catenary")
-        arrows_step_time(server)
+        gui = client.gui
+        self.scene = Scene(client, model.overview)
         with gui.add_folder("Replay"):
             marks = slider_marks(model.marks, model.start_s, model.end_s)
             self._slider = gui.add_slider(
@@ -346,6 +368,7 @@ class ReplayDashboard:
         gui.add_command("Step forward", hotkey="arrowright").on_trigger(
             lambda _: self._request("step", STEP_S)
         )
+        self._show(model.seek(model.start_s), jumped=True)
 
     def _on_slider(self, event: viser.GuiEvent) -> None:
         if event.client is not None:  # moved in a browser, not by the player itself
@@ -354,25 +377,15 @@ class ReplayDashboard:
     def _request(self, what: str, value: float = 0.0) -> None:
         self._requests.put((what, value))
 
-    def stop(self) -> None:
-        self._stopped.set()
-
-    def run(self) -> None:
-        """Serve the replay until :meth:`stop` (the player and its controls run here)."""
-        self._show(self.model.seek(self.model.start_s), jumped=True)
-        period = 1.0 / RENDER_HZ
-        last = time.perf_counter()
-        while not self._stopped.wait(period):
-            now = time.perf_counter()
-            elapsed, last = now - last, now
-            jumped = self._handle_requests()
-            if jumped:
-                self._show(self.model.frame(), jumped=True)
-            elif self.playing:
-                frame = self.model.advance(elapsed * self.speed)
-                if self.model.time_s >= self.model.end_s:
-                    self._set_playing(False)
-                self._show(frame)
+    def step(self, elapsed_s: float) -> None:
+        """Apply the page's requests, then play ``elapsed_s`` of wall time if playing."""
+        if self._handle_requests():
+            self._show(self.model.frame(), jumped=True)
+        elif self.playing:
+            frame = self.model.advance(elapsed_s * self.speed)
+            if self.model.time_s >= self.model.end_s:
+                self._set_playing(False)
+            self._show(frame)
 
     def _handle_requests(self) -> bool:
         """Apply the controls' requests; True when the time jumped."""
@@ -415,6 +428,94 @@ class ReplayDashboard:
         self._slider.value = round(min(max(frame.time_s, self.model.start_s), self.model.end_s), 2)
         self.frames_drawn += 1
         self.shown = frame
+
+
+class ReplayDashboard:
+    """A replay on a viser server, a :class:`ReplayTab` for each page that opens it (a new
+    tab starts at the flight's start, paused, whatever the others are doing); :meth:`run`
+    plays them until :meth:`stop`.
+
+    Args:
+        server: the viser server.
+        model: the log's model; each page gets :meth:`ReplayModel.another` of it.
+        stopped: set to end :meth:`run` (from any thread).
+    """
+
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        model: ReplayModel,
+        stopped: threading.Event | None = None,
+    ) -> None:
+        self._server = server
+        self.model = model
+        self._stopped = stopped or threading.Event()
+        self._tabs: dict[int, ReplayTab] = {}
+        self._gone: set[int] = set()
+        """Pages that closed before their tab was ready."""
+        self._closed = False
+        self._lock = threading.Lock()
+        """Held while the player steps the tabs, and to add or drop one."""
+        # A page closed while its tab is being built makes viser warn of every message left
+        # to send it; that is a reader closing a tab, not a fault.
+        warnings.filterwarnings(
+            "ignore", message="Queued a .* on a closed connection", category=UserWarning
+        )
+        aim_camera(server, model.overview)
+        name_page(server, f"{model.overview.mission} · replay — catenary")
+        arrows_step_time(server)
+        server.on_client_connect(self._open_tab)
+        server.on_client_disconnect(self._close_tab)
+
+    def _open_tab(self, client: viser.ClientHandle) -> None:
+        model = self.model.another()
+        try:
+            tab = ReplayTab(client, model)
+        except BaseException:
+            model.close()
+            raise
+        with self._lock:
+            # A page that closed while its tab was being built is not waited for.
+            gone = self._closed or client.client_id in self._gone
+            if not gone:
+                self._tabs[client.client_id] = tab
+        if gone:
+            model.close()
+
+    def _close_tab(self, client: viser.ClientHandle) -> None:
+        with self._lock:
+            tab = self._tabs.pop(client.client_id, None)
+            if tab is None:
+                self._gone.add(client.client_id)
+        if tab is not None:
+            tab.model.close()
+
+    def tabs(self) -> list[ReplayTab]:
+        """The pages' tabs now, oldest first."""
+        with self._lock:
+            return list(self._tabs.values())
+
+    def stop(self) -> None:
+        self._stopped.set()
+
+    def run(self) -> None:
+        """Play every tab until :meth:`stop` (the player and its controls run here)."""
+        period = 1.0 / RENDER_HZ
+        last = time.perf_counter()
+        while not self._stopped.wait(period):
+            now = time.perf_counter()
+            elapsed, last = now - last, now
+            with self._lock:
+                for tab in self._tabs.values():
+                    tab.step(elapsed)
+        self.close()
+
+    def close(self) -> None:
+        """Close every tab's log (the pages stay until the server stops)."""
+        with self._lock:
+            tabs, self._tabs, self._closed = list(self._tabs.values()), {}, True
+        for tab in tabs:
+            tab.model.close()
 
 
 def _reason_at(model: ReplayModel, time_s: float) -> str:

@@ -15,7 +15,8 @@ one, per server (no module of viser or websockets is modified):
   that hands viser only messages :func:`~.access.check_message` lets through (viser's
   reader calls ``connection.recv()`` for every message, and starts after that callback).
 
-It also carries the live dashboard's frame answers (:mod:`~.pacing`): :func:`ask_applied`
+It also poses skinned-mesh bones by messages made directly (:func:`pose_bones`: viser's
+bone handles check every value, ten times the cost), and carries the live dashboard's frame answers (:mod:`~.pacing`): :func:`ask_applied`
 ends a frame with a localStorage write and read, which the page answers in order with the
 scene updates it has applied, and :func:`on_applied` hands those answers over.
 
@@ -33,6 +34,7 @@ from collections.abc import Awaitable, Callable
 from typing import Any
 
 import msgspec
+import numpy as np
 import viser
 from viser import _messages
 from websockets.frames import CloseCode
@@ -63,6 +65,27 @@ def ask_applied(server: viser.ViserServer, frame: int) -> None:
     infra.queue_message(
         _messages.LocalStorageGetItemRequestMessage(key=FRAME_KEY, request_uuid=FRAME_KEY)
     )
+
+
+def pose_bones(
+    scene: viser.SceneApi,
+    name: str,
+    bones: dict[int, tuple[np.ndarray, tuple[float, float, float, float] | None]],
+) -> None:
+    """Pose bones of the skinned mesh ``name`` of ``scene`` (a server's or a page's):
+    {index: (position m, (w, x, y, z) or None)}.
+
+    The messages viser's bone handles would send, without their per-call checks (about
+    0.1 ms a bone on this machine, against 0.01 ms here): the live dashboard poses some
+    sixty bones a frame. viser keeps only the latest pose of each bone for a page that
+    connects later, as for its handles.
+    """
+    queue = scene._queue_scene_message
+    for index, (position, wxyz) in bones.items():
+        x, y, z = (float(v) for v in position)
+        queue(_messages.SetBonePositionMessage(name, index, (x, y, z)))
+        if wxyz is not None:
+            queue(_messages.SetBoneOrientationMessage(name, index, wxyz))
 
 
 def run_in_pages(server: viser.ViserServer, source: str) -> None:

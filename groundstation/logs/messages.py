@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from groundstation.cable_shape import free_cable, pressed_cable
+from groundstation.cable_shape import free_cable, pressed_cable, tension_fraction
 from groundstation.mission.plan import box_geometry
 from groundstation.types import BOX, VEHICLES
 
@@ -50,8 +50,6 @@ SCENE_EVERY_TICKS = 4
 STATUS_EVERY_TICKS = 12
 STATIC_EVERY_NS = 5_000_000_000
 PATH_SAMPLE_S = 0.1
-TENSION_SCALE_N = 0.1
-"""Cable tension at which the free cable's colour is halfway from slack blue to taut red."""
 
 LOG_INFO = 2
 LOG_WARNING = 3
@@ -126,8 +124,7 @@ def _blend(
 
 def _tension_color(tension_n: float) -> dict[str, float]:
     """Blue when slack, red as the tension grows (red when unbounded)."""
-    f = tension_n / (tension_n + TENSION_SCALE_N) if math.isfinite(tension_n) else 1.0
-    return _blend(_SLACK_RGB, _TAUT_RGB, f, 1.0)
+    return _blend(_SLACK_RGB, _TAUT_RGB, tension_fraction(tension_n), 1.0)
 
 
 def _friction_color(friction: float) -> dict[str, float]:

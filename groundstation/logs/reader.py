@@ -147,6 +147,10 @@ class FlightLog:
         """Close the file; the log cannot be read afterwards."""
         self._file.close()
 
+    @property
+    def closed(self) -> bool:
+        return self._file.closed
+
     def __enter__(self) -> FlightLog:
         return self
 

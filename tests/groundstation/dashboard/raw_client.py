@@ -46,10 +46,12 @@ def uuid_of(handle: Any) -> str:
 
 
 class RawClient:
-    """One websocket to a dashboard; ``messages`` fills with what the server sends."""
+    """One websocket to a dashboard; ``messages`` fills with what the server sends, and
+    ``batches`` with the same messages a websocket frame each (what a page applies at once)."""
 
     def __init__(self, port: int, *, origin: str | None, path: str = "/") -> None:
         self.messages: list[dict[str, Any]] = []
+        self.batches: list[list[dict[str, Any]]] = []
         self.close_code: int | None = None
         self._socket: ClientConnection = connect(
             f"ws://127.0.0.1:{port}{path}",
@@ -69,7 +71,9 @@ class RawClient:
                 size = int.from_bytes(frame[:8], "little")
                 compressed = int.from_bytes(frame[8:16], "little")
                 inner = decompress.decompress(frame[16 : 16 + compressed], max_output_size=size)
-                self.messages.extend(msgspec.msgpack.decode(inner)["messages"])
+                batch = msgspec.msgpack.decode(inner)["messages"]
+                self.batches.append(batch)
+                self.messages.extend(batch)
         except ConnectionClosed:
             pass
         finally:

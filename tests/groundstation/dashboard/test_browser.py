@@ -238,13 +238,15 @@ def test_replay_slider_and_keys_move_the_scene(page: Any, hover_log: Path) -> No
         try:
             _open(page, f"http://127.0.0.1:{port}/", "replay")
             model = dashboard.model
-            wait_until(lambda: dashboard.shown is not None, 5.0, "the first frame")
+            wait_until(lambda: len(dashboard.tabs()) == 1, 10.0, "the page's tab")
+            (tab,) = dashboard.tabs()
+            wait_until(lambda: tab.shown is not None, 5.0, "the first frame")
 
             def shown_time() -> float:
-                return dashboard.shown.time_s  # type: ignore[union-attr]
+                return tab.shown.time_s  # type: ignore[union-attr]
 
             assert shown_time() == pytest.approx(model.start_s, abs=0.02)
-            start_heights = [float(q.position[2]) for q in dashboard.shown.quads.values()]
+            start_heights = [float(q.position[2]) for q in tab.shown.quads.values()]
             before = _scene_shot(page)
 
             # Click the slider's track at 60 %: the replay jumps there, the quads are in the air.
@@ -255,12 +257,12 @@ def test_replay_slider_and_keys_move_the_scene(page: Any, hover_log: Path) -> No
             span = model.end_s - model.start_s
             wait_until(lambda: abs(shown_time() - wanted) < 0.1 * span, 5.0, "the seek")
             page.wait_for_timeout(300)
-            shown = dashboard.shown
+            shown = tab.shown
             assert (
                 min(float(q.position[2]) for q in shown.quads.values()) > max(start_heights) + 0.2
             )
             for name, quad in shown.quads.items():
-                drawn = dashboard.scene.quads[name].position
+                drawn = tab.scene.quads[name].position
                 assert drawn == pytest.approx(tuple(quad.position), abs=1e-6)
             assert changed_pixels(before, _scene_shot(page)) > 100
 
@@ -277,10 +279,10 @@ def test_replay_slider_and_keys_move_the_scene(page: Any, hover_log: Path) -> No
             _hold(page, "KeyD")  # viser's own camera key: the check above can see a move
             wait_until(lambda: _camera(server) != pytest.approx(camera), 10.0, "a camera move")
             page.keyboard.press("Space")
-            wait_until(lambda: dashboard.playing, 5.0, "play")
+            wait_until(lambda: tab.playing, 5.0, "play")
             page.wait_for_timeout(1500)
             page.keyboard.press("Space")
-            wait_until(lambda: not dashboard.playing, 5.0, "pause")
+            wait_until(lambda: not tab.playing, 5.0, "pause")
             page.wait_for_timeout(200)
             assert 0.8 < shown_time() - at < 4.0
             # Nothing in a replay commands vehicles.

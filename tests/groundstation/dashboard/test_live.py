@@ -18,14 +18,16 @@ import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 
 from drivers.sim import SimBackend
 from groundstation.box import ContactGeometry
-from groundstation.cable_shape import CABLE_SAMPLES
+from groundstation.cable_shape import CABLE_SAMPLES, free_cable
 from groundstation.dashboard.live import LiveDashboard
+from groundstation.dashboard.scene import LABEL_ABOVE_M
 from groundstation.dashboard.server import start_server, stop_server
 from groundstation.metrics import FlightRecorder, compute_metrics
 from groundstation.mission import load_mission
@@ -39,6 +41,8 @@ from groundstation.types import (
     VehicleStatus,
     vector,
 )
+from tests.groundstation.dashboard.browser_support import wait_until
+from tests.groundstation.dashboard.raw_client import RawClient
 
 MISSIONS = Path(__file__).resolve().parents[3] / "missions"
 LOOPBACK = "127.0.0.1"
@@ -150,48 +154,53 @@ def test_a_report_moves_the_quads_the_box_and_the_cable(live: Live) -> None:
     np.testing.assert_allclose(scene.box.position, BOX_AT, atol=1e-12)
     np.testing.assert_allclose(scene.box.wxyz, _wxyz(_quaternion(0.3)), atol=1e-12)
     assert not scene.ghost.visible, "no box reference tracked"
-    # A free catenary from cf1 to cf2, as one polyline of segments.
-    assert scene.cable.visible
-    segments = np.asarray(scene.cable.points)
-    assert segments.shape == (CABLE_SAMPLES - 1, 2, 3)
-    np.testing.assert_allclose(segments[0, 0], CF1_AT, atol=1e-6)
-    np.testing.assert_allclose(segments[-1, 1], CF2_AT, atol=1e-6)
-    np.testing.assert_allclose(segments[1:, 0], segments[:-1, 1])
-    assert np.min(segments[..., 2]) < min(CF1_AT[2], CF2_AT[2]) - 0.1, "the cable sags"
-    assert not scene.contacts.visible
+    # A free catenary from cf1 to cf2: the tube's bones on the catenary's points.
+    cable = free_cable(vector(CF1_AT), vector(CF2_AT), 1.0, 0.01)  # hover.yaml's cable
+    points = scene.cable_points
+    assert points is not None and points.shape == (CABLE_SAMPLES, 3)
+    np.testing.assert_allclose(points[0], CF1_AT, atol=1e-9)
+    np.testing.assert_allclose(points[-1], CF2_AT, atol=1e-9)
+    assert np.min(points[:, 2]) < min(CF1_AT[2], CF2_AT[2]) - 0.1, "the cable sags"
+    np.testing.assert_allclose(points, cable.points, atol=1e-9)
+    assert len(scene.contact_points) == 0
 
 
 def test_the_trails_end_where_the_quads_and_the_box_are_drawn(live: Live) -> None:
-    """Every element of a frame is drawn from its report: the trails too, each frame."""
+    """A trail's beads are where the frames that dropped them drew the thing."""
     first = _report(time_s=5.0)
     moved = {"cf1": (-0.1, 0.05, 0.7), "cf2": (0.5, -0.05, 0.7), "box": (1.6, 1.5, 0.0775)}
-    second = _report(time_s=5.1, poses={name: _pose(at) for name, at in moved.items()})
+    poses = {name: _pose(at) for name, at in moved.items()}
     live.dashboard._draw(first)
-    live.dashboard._draw(second)
+    live.dashboard._draw(_report(time_s=5.05, poses=poses))  # too soon for a new bead
+    assert all(len(live.dashboard.scene.trail_beads(name)) == 1 for name in moved)
+    live.dashboard._draw(_report(time_s=5.15, poses=poses))
     for name, at in moved.items():
-        trail = live.dashboard.scene.trails[name]
-        assert trail.visible
-        np.testing.assert_allclose(np.asarray(trail.points)[-1, 1], at, atol=1e-6)
+        beads = live.dashboard.scene.trail_beads(name)
+        assert len(beads) == 2
+        np.testing.assert_allclose(beads[-1], at, atol=1e-12)
 
 
 def test_a_pressed_cable_shows_its_contacts(live: Live) -> None:
     live.dashboard._draw(_report(action="drag", state="action", in_contact=True))
     scene = live.dashboard.scene
-    assert scene.cable.visible
-    segments = np.asarray(scene.cable.points)
-    assert segments.shape == (3, 2, 3)  # cf1 → contact → contact → cf2
-    assert scene.contacts.visible
-    # viser keeps a point cloud in float16: about 1 mm at these coordinates.
-    contacts = np.asarray(scene.contacts.points, dtype=float)
-    np.testing.assert_allclose(segments[0, 1], contacts[0], atol=2e-3)
-    np.testing.assert_allclose(segments[2, 0], contacts[1], atol=2e-3)
+    points = scene.cable_points
+    assert points is not None and points.shape == (CABLE_SAMPLES, 3)
+    contacts = scene.contact_points
+    assert contacts.shape == (2, 3)
+    # cf1 → contact → contact → cf2: both contacts are corners of the drawn cable.
+    corners = [int(np.argmin(np.linalg.norm(points - c, axis=1))) for c in contacts]
+    np.testing.assert_allclose(points[corners], contacts, atol=1e-12)
+    assert 0 < corners[0] < corners[1] < CABLE_SAMPLES - 1
     # On the rear edges of the 0.155 m cube turned to yaw 0.3, 0.05 m above the floor.
     heading = np.array([math.cos(0.3), math.sin(0.3)])
     left = np.array([-heading[1], heading[0]])
     rear = np.array(BOX_AT[:2]) - 0.0775 * heading
-    for contact, side in zip(segments[[0, 2], [1, 0]], (-1.0, 1.0), strict=True):
+    for contact, side in zip(contacts, (-1.0, 1.0), strict=True):
         np.testing.assert_allclose(contact[:2], rear + side * 0.0775 * left, atol=1e-6)
         assert contact[2] == pytest.approx(0.05, abs=1e-6)
+    # Off the box again: the dots go.
+    live.dashboard._draw(_report(time_s=5.1))
+    assert len(scene.contact_points) == 0
 
 
 def test_the_desired_box_shows_as_a_ghost(live: Live) -> None:
@@ -207,12 +216,12 @@ def test_the_desired_box_shows_as_a_ghost(live: Live) -> None:
 def test_a_quad_mocap_does_not_see_is_hidden_with_the_cable(live: Live) -> None:
     scene = live.dashboard.scene
     live.dashboard._draw(_report())
-    assert scene.quads["cf2"].visible and scene.cable.visible
+    assert scene.quads["cf2"].visible and scene.cable_points is not None
     poses = {"cf1": _pose(CF1_AT), "box": _pose(BOX_AT)}
     live.dashboard._draw(_report(poses=poses, time_s=5.1))
     assert scene.quads["cf1"].visible
     assert not scene.quads["cf2"].visible
-    assert not scene.cable.visible
+    assert scene.cable_points is None
     live.dashboard._draw(_report(poses={"cf1": _pose(CF1_AT), "cf2": _pose(CF2_AT)}, time_s=5.2))
     assert not scene.box.visible
 
@@ -254,7 +263,7 @@ def test_the_first_real_tick_of_a_waiting_station_is_drawn(live: Live) -> None:
     np.testing.assert_allclose(scene.quads["cf1"].position[:2], start[:2], atol=0.02)
     assert scene.box.visible
     np.testing.assert_allclose(scene.box.position[:2], [1.5, 1.5], atol=0.02)
-    assert scene.cable.visible
+    assert scene.cable_points is not None
     assert not live.dashboard._start.disabled, "waiting: the operator may start"
 
 
@@ -438,3 +447,51 @@ def test_no_request_reaches_the_station_before_start_or_after_the_flight(
         d.close()
         loop.close()
     assert calls == []
+
+
+def test_a_frame_reaches_a_page_as_one_batch_of_poses(live: Live) -> None:
+    """A page applies a websocket frame at once, and poses in the picture they arrive for
+    (geometry, colours and sizes a picture later): so a drawn frame must be one batch in
+    which every moving part — quads, labels, box, cable, contacts, trails — is a pose."""
+    client = RawClient(live.dashboard._server.get_port(), origin=None)
+    try:
+        client.find(lambda m: m.get("type") == "GuiButtonMessage", "the page's controls")
+        report = _report(action="drag", state="action", in_contact=True, time_s=7.0)
+        live.dashboard._draw(report)
+        cf1 = [float(v) for v in report.frame.poses["cf1"].position]
+
+        def moved_cf1(batch: list[dict[str, Any]]) -> bool:
+            return any(
+                m["type"] == "SetPositionMessage" and m["name"] == "/cf1" and m["position"] == cf1
+                for m in batch
+            )
+
+        wait_until(lambda: any(map(moved_cf1, list(client.batches))), 10.0, "the frame")
+        batch = next(b for b in list(client.batches) if moved_cf1(b))
+        scene_types = {m["type"] for m in batch if "name" in m and m["name"].startswith("/")}
+        assert scene_types <= {
+            "SetPositionMessage",
+            "SetOrientationMessage",
+            "SetBonePositionMessage",
+            "SetBoneOrientationMessage",
+            "SetSceneNodeVisibilityMessage",
+        }, f"a moving part changed other than by a pose: {scene_types}"
+        bones: dict[str, dict[int, list[float]]] = {}
+        for m in batch:
+            if m["type"] == "SetBonePositionMessage":
+                bones.setdefault(m["name"], {})[m["bone_index"]] = m["position"]
+        cables = [name for name in bones if name.startswith("/cable/")]
+        assert len(cables) == 1
+        drawn = np.array([bones[cables[0]][i] for i in range(CABLE_SAMPLES)])
+        np.testing.assert_allclose(drawn, live.dashboard.scene.cable_points, atol=1e-12)
+        np.testing.assert_allclose(
+            [bones["/contacts"][0], bones["/contacts"][1]],
+            live.dashboard.scene.contact_points,
+            atol=1e-12,
+        )
+        np.testing.assert_allclose(bones["/trails/cf1"][0], cf1, atol=1e-12)
+        labels = [m for m in batch if m["type"] == "SetPositionMessage"]
+        label = next(m["position"] for m in labels if m["name"] == "/labels/cf1")
+        np.testing.assert_allclose(label, np.add(cf1, (0.0, 0.0, LABEL_ABOVE_M)), atol=1e-12)
+    finally:
+        client.close()

@@ -9,10 +9,13 @@ the page's scripts, what a hand-made websocket client receives.
 
 from __future__ import annotations
 
+import contextlib
 import itertools
+import threading
 from collections.abc import Iterator
 from typing import Any
 
+import numpy as np
 import pytest
 
 from groundstation.dashboard.replay import (
@@ -20,12 +23,13 @@ from groundstation.dashboard.replay import (
     MARK_GAP,
     ReplayDashboard,
     ReplayModel,
+    ReplayTab,
     TimelineMark,
     slider_marks,
 )
 from groundstation.dashboard.server import start_server, stop_server
 from groundstation.logs.reader import FlightLog
-from tests.groundstation.dashboard.browser_support import free_port
+from tests.groundstation.dashboard.browser_support import free_port, wait_until
 from tests.groundstation.dashboard.raw_client import CAMERA, RawClient
 from tests.groundstation.dashboard.test_replay_model import flown, log  # noqa: F401
 
@@ -70,34 +74,96 @@ def test_on_a_short_log_every_mark_and_number_is_shown() -> None:
 def replay(log: FlightLog) -> Iterator[ReplayDashboard]:  # noqa: F811
     server = start_server("127.0.0.1", free_port())
     try:
-        yield ReplayDashboard(server, ReplayModel(log))
+        dashboard = ReplayDashboard(server, ReplayModel(log))
+        yield dashboard
+        dashboard.close()
     finally:
         stop_server(server)
 
 
+@contextlib.contextmanager
+def _page(replay: ReplayDashboard) -> Iterator[tuple[RawClient, ReplayTab]]:
+    """A page (a raw websocket) on the replay, and the tab the replay made for it."""
+    before = {id(tab) for tab in replay.tabs()}
+    client = RawClient(replay._server.get_port(), origin=None)
+    try:
+        client.send(CAMERA)
+        wait_until(lambda: len(replay.tabs()) > len(before), 10.0, "the page's tab")
+        yield client, next(tab for tab in replay.tabs() if id(tab) not in before)
+    finally:
+        client.close()
+
+
 @pytest.mark.slow
 def test_the_slider_shows_the_readable_marks(replay: ReplayDashboard) -> None:
-    model = replay.model
-    expected = slider_marks(model.marks, model.start_s, model.end_s)
-    shown = tuple(
-        (m.value, m.label) if m.label else m.value for m in replay._slider._impl.props._marks
-    )
-    assert shown == expected
+    with _page(replay) as (_, tab):
+        model = tab.model
+        expected = slider_marks(model.marks, model.start_s, model.end_s)
+        shown = tuple(
+            (m.value, m.label) if m.label else m.value for m in tab._slider._impl.props._marks
+        )
+        assert shown == expected
+
+
+@pytest.mark.slow
+def test_each_page_plays_its_own_timeline(replay: ReplayDashboard) -> None:
+    player = threading.Thread(target=replay.run, daemon=True)
+    player.start()
+    try:
+        with _page(replay) as (first, first_tab):
+            start_s = replay.model.start_s
+            slider = first.find(
+                lambda m: m.get("type") == "GuiSliderMessage" and m["props"]["label"] == "Time (s)",
+                "the first page's slider",
+            )["uuid"]
+            first.send(
+                {"type": "GuiUpdateMessage", "uuid": slider, "updates": {"value": start_s + 12.0}}
+            )
+            first.send(
+                {
+                    "type": "GuiUpdateMessage",
+                    "uuid": first.button("Play"),
+                    "updates": {"value": True},
+                }
+            )
+            wait_until(
+                lambda: first_tab.shown is not None and first_tab.shown.time_s > start_s + 12.2,
+                10.0,
+                "the first page to play on from its seek",
+            )
+            with _page(replay) as (_, second_tab):
+                # The new page starts at the flight's start, paused, the other page playing on.
+                assert second_tab.shown is not None
+                assert second_tab.shown.time_s == pytest.approx(start_s, abs=0.01)
+                assert not second_tab.playing
+                seen = first_tab.shown.time_s
+                wait_until(lambda: first_tab.shown.time_s > seen + 0.3, 10.0, "more play")
+                assert second_tab.shown.time_s == pytest.approx(start_s, abs=0.01)
+                assert first_tab.model.log is not second_tab.model.log
+            wait_until(lambda: len(replay.tabs()) == 1, 10.0, "the closed page's tab to go")
+            assert second_tab.model.log.closed
+    finally:
+        replay.stop()
+        player.join(10.0)
 
 
 @pytest.mark.slow
 def test_a_seek_clears_the_trails_at_once(replay: ReplayDashboard) -> None:
-    model = replay.model
-    replay._show(model.seek(model.start_s + 12.0), jumped=True)
-    for _ in range(29):  # 30 frames drawn: the trails were just redrawn, flying
-        replay._show(model.advance(0.1))
-    assert all(handle.visible for handle in replay.scene.trails.values())
-    replay._request("seek", model.start_s + 1.0)
-    assert replay._handle_requests()
-    replay._show(model.frame(), jumped=True)
-    assert not any(handle.visible for handle in replay.scene.trails.values()), (
-        "a trail from before the seek is still drawn"
-    )
+    with _page(replay) as (_, tab):
+        model = tab.model
+        tab._show(model.seek(model.start_s + 12.0), jumped=True)
+        for _ in range(29):  # 30 frames drawn: the trails were just redrawn, flying
+            tab._show(model.advance(0.1))
+        trails = ("cf1", "cf2", "box")
+        assert all(len(tab.scene.trail_beads(name)) > 10 for name in trails)
+        tab._request("seek", model.start_s + 1.0)
+        assert tab._handle_requests()
+        tab._show(model.frame(), jumped=True)
+        # Only the bead the frame after the seek dropped, where that frame drew the thing.
+        for name in trails:
+            beads = tab.scene.trail_beads(name)
+            assert len(beads) <= 1, f"{name}: a trail from before the seek is still drawn"
+        np.testing.assert_allclose(tab.scene.trail_beads("cf1")[0], tab.scene.quads["cf1"].position)
 
 
 @pytest.mark.slow
