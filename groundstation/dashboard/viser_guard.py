@@ -16,9 +16,10 @@ one, per server (no module of viser or websockets is modified):
   reader calls ``connection.recv()`` for every message, and starts after that callback).
 
 It also poses skinned-mesh bones by messages made directly (:func:`pose_bones`: viser's
-bone handles check every value, ten times the cost), and carries the live dashboard's frame answers (:mod:`~.pacing`): :func:`ask_applied`
-ends a frame with a localStorage write and read, which the page answers in order with the
-scene updates it has applied, and :func:`on_applied` hands those answers over.
+bone handles check every value, ten times the cost), and carries the live dashboard's frame
+answers (:mod:`~.pacing`): :func:`ask_applied` ends a frame with a localStorage write and
+read, which the page answers in order with the scene updates it has applied, and
+:func:`on_applied` hands those answers over.
 
 Controls are looked up in viser's handle maps (``_gui_input_handle_from_uuid``,
 ``_command_handle_from_uuid``) of the server and of the sending client. Those names are

@@ -35,6 +35,7 @@ import msgspec
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, IndexType, Writer
 
 from groundstation import __version__
+from groundstation.logs.chunk_index import pack_chunk_indexes
 
 _LOG = logging.getLogger(__name__)
 
@@ -54,7 +55,8 @@ _INDEXES = IndexType.ALL & ~IndexType.MESSAGE
 """The summary indexes chunks, attachments and metadata, not each chunk's messages: the mcap
 writer keeps every index entry in memory until the file is finished, and message indexes
 (one per channel per chunk, a chunk a second) made that ~110 kB per minute of flight; chunk
-indexes alone are ~25 kB. Readers find messages by chunk (one second of flight each)."""
+indexes alone were ~25 kB, ~4 kB packed (:mod:`~.chunk_index`). Readers find messages by
+chunk (one second of flight each)."""
 
 _MAX_TIME_NS = 2**64 - 1
 """MCAP times are unsigned 64-bit nanoseconds."""
@@ -186,6 +188,7 @@ class FlightLogWriter:
                 compression=CompressionType.ZSTD,
                 index_types=_INDEXES,
             )
+            pack_chunk_indexes(self._writer)
             self._writer.start(
                 profile="", library=f"catenary-groundstation {__version__}; {LIBRARY_IDENTIFIER}"
             )

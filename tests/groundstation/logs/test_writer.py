@@ -197,11 +197,9 @@ def test_the_part_file_is_never_more_than_about_a_second_behind(tmp_path: Path) 
     assert report.tail_error is not None  # it was a torn copy, not a finished file
 
 
-def test_memory_kept_per_chunk_is_small(tmp_path: Path) -> None:
-    """What the writer keeps until the file is finished is ~0.4 kB per chunk (its index entry)
-    with the station's 18 channels; message indexes, one per channel per chunk, made it 1.6 kB:
-    ~100 kB a minute of flight at a chunk a second."""
-    path = tmp_path / "flight.mcap"
+def _kept_and_chunks(path: Path, ticks: int) -> tuple[int, int]:
+    """Bytes the writer still holds once closed, and the chunks it wrote, for ``ticks`` ticks
+    of the station's 18 channels in chunks of 4 kB."""
     topics = {f"/t{i}": "s" for i in range(18)}
     tracemalloc.start()
     try:
@@ -214,9 +212,12 @@ def test_memory_kept_per_chunk_is_small(tmp_path: Path) -> None:
             attachments=[],
             chunk_size=4000,
         )
-        for k in range(3000):
+        for k in range(ticks):
             for topic in topics:
-                assert writer.submit(topic, T0_NS + k * 8_000_000, {"tick": k, "x": k / 7})
+                # A full queue (the writer thread slowed by tracemalloc on a busy machine)
+                # drops the message: offer it again, the memory is what is measured here.
+                while not writer.submit(topic, T0_NS + k * 8_000_000, {"tick": k, "x": k / 7}):
+                    time.sleep(0.001)
         writer.close()
         kept = tracemalloc.get_traced_memory()[0] - before
     finally:
@@ -224,10 +225,22 @@ def test_memory_kept_per_chunk_is_small(tmp_path: Path) -> None:
     with path.open("rb") as file:
         reader = make_reader(file)
         chunks = len(reader.get_summary().chunk_indexes)  # type: ignore[union-attr]
-        assert sum(1 for _ in reader.iter_messages(log_time_order=True)) == 3000 * 18
+        assert sum(1 for _ in reader.iter_messages(log_time_order=True)) == ticks * 18
+    return kept, chunks
 
-    assert chunks > 500
-    assert kept / chunks < 700, f"{kept / chunks:.0f} bytes kept per chunk"
+
+def test_memory_kept_per_chunk_is_small(tmp_path: Path) -> None:
+    """What the writer keeps until the file is finished grows by its index entry a chunk,
+    packed: 64 bytes. Message indexes, one per channel per chunk, made it 1.6 kB (~100 kB a
+    minute of flight at a chunk a second), mcap's own entries 0.4 kB. Measured as the growth
+    between a flight and one twice as long, so what any flight holds once (interpreter free
+    lists, channels) does not count."""
+    short = _kept_and_chunks(tmp_path / "short.mcap", 1500)
+    long = _kept_and_chunks(tmp_path / "long.mcap", 3000)
+    chunks = long[1] - short[1]
+    assert chunks > 300
+    per_chunk = (long[0] - short[0]) / chunks
+    assert per_chunk < 100, f"{per_chunk:.0f} bytes kept per chunk"
 
 
 def wait_for_line(process: subprocess.Popen[str], expected: str, timeout_s: float = 20) -> None:
