@@ -3,16 +3,16 @@
     python tools/dashboard_screenshots.py [OUT_DIR]      (default docs/)
 
 Needs Debian's chromium (as the browser tests do). Flies drag_semicircle in real time with
-the dashboard, shoots it during the drag, then replays the flight's log and shoots that at
-the same moment of the drag.
+the dashboard, shoots it during the drag, then replays the flight's log, plays it into the
+same moment of the drag and shoots that.
 """
 
 from __future__ import annotations
 
+import contextlib
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 from playwright import sync_api
@@ -34,7 +34,8 @@ VIEWPORT = {"width": 1600, "height": 1000}
 
 def _shoot(page: sync_api.Page, path: Path) -> None:
     for button in page.locator(".mantine-Notification-closeButton").all():
-        button.click()
+        with contextlib.suppress(sync_api.TimeoutError):  # gone by itself meanwhile
+            button.click(timeout=1000)
     page.wait_for_timeout(1500)
     page.screenshot(path=str(path))
     print(path)
@@ -56,7 +57,9 @@ def main() -> None:
     log = Path(tempfile.mkdtemp()) / "drag.mcap"
     port = free_port()
     catenary = [sys.executable, "-m", "groundstation.cli"]
+    # At half speed: a page drawing WebGL in software on a busy machine keeps up.
     command = [*catenary, "fly", str(MISSION), "--autostart", "--log", str(log), "--quiet"]
+    command += ["--speed", "0.5"]
     fly = subprocess.Popen(
         [*command, "--dashboard-port", str(port)], cwd=ROOT, stdout=subprocess.PIPE, text=True
     )
@@ -74,14 +77,23 @@ def main() -> None:
         _shoot(page, out / "dashboard-live.png")
         fly.wait(timeout=120)
         replay = subprocess.Popen(
-            [*catenary, "replay", str(log), "--dashboard-port", str(port)], cwd=ROOT
+            [*catenary, "replay", str(log), "--dashboard-port", str(port)],
+            cwd=ROOT,
+            stdout=subprocess.PIPE,
+            text=True,
         )
-        time.sleep(3.0)
+        assert replay.stdout is not None
+        next(line for line in replay.stdout if line.startswith("replaying "))  # serving
         page.goto(f"http://127.0.0.1:{port}/")
         page.get_by_text("replay").first.wait_for(timeout=30_000)
+        # Played into the moment (a seek clears the trails), then paused there.
         number = page.get_by_role("textbox").first
-        number.fill(f"{SHOOT_AT_S}")
+        number.fill(f"{SHOOT_AT_S - 3.0}")
         number.press("Enter")
+        page.mouse.click(400, 450)  # the scene has the keys, not the time box
+        page.keyboard.press("Space")  # play
+        _wait_for_flight_time(page, SHOOT_AT_S)
+        page.keyboard.press("Space")  # pause
         _shoot(page, out / "dashboard-replay.png")
         replay.terminate()
         replay.wait(timeout=10)
