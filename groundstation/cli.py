@@ -168,6 +168,38 @@ def _report(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _check_sweep(args: argparse.Namespace) -> None:
+    """``sweep report DIR -o OUT`` or ``sweep FILE [...]``, each with only its own flags."""
+    if args.file == "report":
+        if args.results is None or args.output is None:
+            raise FlagError("sweep report", "give the sweep's folder and -o OUT")
+        args.handler = _sweep_report
+        return
+    if args.results is not None:
+        raise FlagError("sweep", f"one sweep file or mission at a time, not {args.results!r}")
+    _check_mission_file(argparse.Namespace(mission=args.file))
+    if args.vary and (args.seeds is None or args.output is None):
+        raise FlagError("--vary", "a mission sweep needs --seeds N and -o DIR")
+    if args.seeds is not None and not args.vary:
+        raise FlagError("--seeds", "only with --vary (a sweep file says its seeds)")
+    if args.cluster is not None and args.workers is not None:
+        raise FlagError("--workers", "the cluster has its own workers; not with --cluster")
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    """Fly a sweep; see groundstation.sweep."""
+    from groundstation.sweep.command import sweep
+
+    return sweep(args)
+
+
+def _sweep_report(args: argparse.Namespace) -> int:
+    """Figures and summary of a sweep's results."""
+    from groundstation.sweep.command import report
+
+    return report(args)
+
+
 class Parser(argparse.ArgumentParser):
     """argparse, with its errors as one line ``error: --flag: what is wrong`` and exit 2
     (argparse prints the usage and ``prog: error: argument --flag: ...``)."""
@@ -285,6 +317,39 @@ def build_parser() -> argparse.ArgumentParser:
     serve.set_defaults(
         handler=_sim_serve, check_flags=_check_sim_serve, interrupted="before the lab was served"
     )
+
+    sweep = commands.add_parser(
+        "sweep",
+        help="fly a mission over a grid of parameters and seeds (or: sweep report DIR -o OUT)",
+        usage="%(prog)s SWEEP.yaml [-o DIR] [--workers N | --cluster ADDRESS] [--resume] "
+        "[--logs]\n       %(prog)s MISSION.yaml --vary KEY=V1,V2,... [--vary ...] --seeds N "
+        "-o DIR\n       %(prog)s report DIR -o OUT",
+    )
+    sweep.add_argument("file", metavar="SWEEP.yaml|MISSION.yaml|report")
+    sweep.add_argument("results", nargs="?", metavar="DIR", help="with report: the sweep's folder")
+    sweep.add_argument(
+        "-o", "--output", metavar="DIR", help="results folder (with report: the report's)"
+    )
+    sweep.add_argument(
+        "--workers", type=flags.count, metavar="N", help="flights at once (default: every core)"
+    )
+    sweep.add_argument(
+        "--cluster", metavar="ADDRESS", help="a Dask scheduler, as tcp://HOST:PORT"
+    )
+    sweep.add_argument(
+        "--resume", action="store_true", help="skip the flights already in DIR/results.csv"
+    )
+    sweep.add_argument("--logs", action="store_true", help="keep each flight's log in DIR/logs")
+    sweep.add_argument(
+        "--vary",
+        action="append",
+        metavar="KEY=V1,V2,...",
+        help="with a mission: a mission key and its values (a grid over every --vary)",
+    )
+    sweep.add_argument(
+        "--seeds", type=flags.count, metavar="N", help="with --vary: seeds 0..N-1 at every point"
+    )
+    sweep.set_defaults(handler=_sweep, check_flags=_check_sweep, interrupted="during the sweep")
 
     report = commands.add_parser("report", help="figures (PNG) and metrics (JSON) of a flight")
     report.add_argument("file", metavar="FILE.mcap")

@@ -9,7 +9,7 @@ Limits:
 * ports: 1–65535, and a block of consecutive ports (one per vehicle) must fit below 65536;
 * ``--speed``: ``realtime``, ``max`` or a factor from 0.01 to 1000 times real time (slower
   than 0.01× a 25 s hover takes over 40 minutes; faster than 1000× no computer paces it);
-* ``--seed``: a non-negative integer;
+* ``--seed``: a non-negative integer; ``--workers``, ``--seeds``: 1 or more;
 * output files (``--log``, ``--metrics``): a file name, not a directory, whose parent exists
   as a directory we may write in or can be created.
 
@@ -55,6 +55,17 @@ def seed(text: str) -> int:
         raise argparse.ArgumentTypeError(f"'{text}' is not an integer") from None
     if value < 0:
         raise argparse.ArgumentTypeError(f"{value} is negative; a seed is 0 or more")
+    return value
+
+
+def count(text: str) -> int:
+    """A count of things (``--workers``, ``--seeds``): a whole number from 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} is not a count (1 or more)")
     return value
 
 

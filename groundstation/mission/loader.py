@@ -134,9 +134,7 @@ _MERGE_TAG = _YAML_TAG + "merge"
 
 def parse_mission(text: str, file: str = "<mission>") -> LoadedMission:
     """Validate mission YAML given as text; ``file`` names it in errors."""
-    root = _compose(text, file)
-    lines: dict[Path_, int] = {}
-    data = _NodeReader(file, lines).read(root, ())
+    data, lines = read_located(text, file)
     try:
         mission = Mission.model_validate_json(json.dumps(data), strict=True)
     except ValidationError as exc:
@@ -144,6 +142,19 @@ def parse_mission(text: str, file: str = "<mission>") -> LoadedMission:
     loaded = LoadedMission(mission, file, lines)
     check_geometry(loaded)
     return loaded
+
+
+def read_located(text: str, file: str) -> tuple[dict[str, object], dict[Path_, int]]:
+    """Plain data of a one-document YAML mapping read as mission files are (the same limits,
+    tags and numbers), with the 1-based line of every key and item by its path.
+
+    Raises:
+        MissionError: the text is not such a mapping; located in ``file``.
+    """
+    lines: dict[Path_, int] = {}
+    data = _NodeReader(file, lines).read(_compose(text, file), ())
+    assert isinstance(data, dict)  # _compose returns a mapping node
+    return data, lines
 
 
 def _compose(text: str, file: str) -> yaml.MappingNode:
