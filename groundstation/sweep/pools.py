@@ -89,7 +89,7 @@ class DaskPool:
     def as_completed(self, futures: Iterable[Any]) -> Iterator[Any]:
         from distributed import as_completed
 
-        return iter(as_completed(list(futures)))
+        return iter(as_completed(list(futures), loop=self._client.loop))
 
     def stop(self) -> None:
         self._client.cancel(self._futures)
