@@ -45,14 +45,14 @@ def format_duration(seconds: float) -> str:
 class ProgressBar:
     """Counts finished flights and shows :func:`progress_line` on ``stream``."""
 
-    def __init__(self, total: int, skipped: int, stream: TextIO = sys.stderr) -> None:
+    def __init__(self, total: int, skipped: int, stream: TextIO | None = None) -> None:
         self._total = total
         self._skipped = skipped
         self._done = 0
         self._failed = 0
-        self._stream = stream
+        self._stream = stream if stream is not None else sys.stderr
         self._start = time.monotonic()
-        self._live = stream.isatty()
+        self._live = self._stream.isatty()
 
     def update(self, failed: bool) -> None:
         """One more flight finished (``failed``: it did not succeed)."""
