@@ -124,3 +124,10 @@ def test_progress_line_counts_and_estimates() -> None:
     assert progress_line(0, 0, 4, 1.0).endswith("ETA --")
     assert progress_line(4, 0, 4, 9.0).endswith("done")
     assert format_duration(65.2) == "1m05s" and format_duration(3700) == "1h01m"
+
+
+@pytest.mark.parametrize("name", ["drag_friction", "robustness"])
+def test_the_shipped_sweeps_are_valid(name: str) -> None:
+    path = Path(__file__).parents[3] / "sweeps" / f"{name}.yaml"
+    sweep = load_sweep(path)
+    assert sweep.name == name and sweep.flights
