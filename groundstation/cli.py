@@ -333,9 +333,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument(
         "--workers", type=flags.count, metavar="N", help="flights at once (default: every core)"
     )
-    sweep.add_argument(
-        "--cluster", metavar="ADDRESS", help="a Dask scheduler, as tcp://HOST:PORT"
-    )
+    sweep.add_argument("--cluster", metavar="ADDRESS", help="a Dask scheduler, as tcp://HOST:PORT")
     sweep.add_argument(
         "--resume", action="store_true", help="skip the flights already in DIR/results.csv"
     )

@@ -47,26 +47,25 @@ def port(text: str) -> int:
     return value
 
 
-def seed(text: str) -> int:
-    """A random seed: a non-negative integer."""
+def _integer(text: str, low: int, below: str) -> int:
+    """``text`` as an integer of at least ``low``; ``below`` says what a smaller one is not."""
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"'{text}' is not an integer") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{value} is negative; a seed is 0 or more")
+    if value < low:
+        raise argparse.ArgumentTypeError(f"{value} {below}")
     return value
+
+
+def seed(text: str) -> int:
+    """A random seed: a non-negative integer."""
+    return _integer(text, 0, "is negative; a seed is 0 or more")
 
 
 def count(text: str) -> int:
     """A count of things (``--workers``, ``--seeds``): a whole number from 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value} is not a count (1 or more)")
-    return value
+    return _integer(text, 1, "is not a count (1 or more)")
 
 
 def speed(text: str) -> float | None:
