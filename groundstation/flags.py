@@ -9,7 +9,7 @@ Limits:
 * ports: 1–65535, and a block of consecutive ports (one per vehicle) must fit below 65536;
 * ``--speed``: ``realtime``, ``max`` or a factor from 0.01 to 1000 times real time (slower
   than 0.01× a 25 s hover takes over 40 minutes; faster than 1000× no computer paces it);
-* ``--seed``: a non-negative integer;
+* ``--seed``: a non-negative integer; ``--workers``, ``--seeds``: 1 or more;
 * output files (``--log``, ``--metrics``): a file name, not a directory, whose parent exists
   as a directory we may write in or can be created.
 
@@ -47,15 +47,25 @@ def port(text: str) -> int:
     return value
 
 
-def seed(text: str) -> int:
-    """A random seed: a non-negative integer."""
+def _integer(text: str, low: int, below: str) -> int:
+    """``text`` as an integer of at least ``low``; ``below`` says what a smaller one is not."""
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"'{text}' is not an integer") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{value} is negative; a seed is 0 or more")
+    if value < low:
+        raise argparse.ArgumentTypeError(f"{value} {below}")
     return value
+
+
+def seed(text: str) -> int:
+    """A random seed: a non-negative integer."""
+    return _integer(text, 0, "is negative; a seed is 0 or more")
+
+
+def count(text: str) -> int:
+    """A count of things (``--workers``, ``--seeds``): a whole number from 1."""
+    return _integer(text, 1, "is not a count (1 or more)")
 
 
 def speed(text: str) -> float | None:
