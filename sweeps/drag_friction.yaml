@@ -7,8 +7,8 @@ name: drag_friction
 description: Drag and roll across floor friction and contact height.
 mission: [../missions/drag_semicircle.yaml, ../missions/roll.yaml]
 axes:
-  surface.friction: [0.2, 0.5, 0.8]
-  plan[1].contact.height_m: [0.05, 0.12]
+  surface.friction: [0.3, 0.6, 0.9, 1.2]
+  plan[1].contact.height_m: [0.08, 0.12]
 seeds: 1
 timeout_s: 600
 metrics: [duration_s, box_position_error_rms_m, box_yaw_error_rms_rad, box_tilt_max_rad,
