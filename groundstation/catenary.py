@@ -26,7 +26,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
 from groundstation.constants import GRAVITY_M_S2
 
@@ -38,22 +37,68 @@ _VERTICAL_SPAN_M = 1e-9
 _E3 = np.array([0.0, 0.0, 1.0])
 
 
+_SINHC_TERMS = tuple(1.0 / math.factorial(2 * k + 1) for k in range(1, 11))
+"""(sinh u - u) / u = Σ u^2k / (2k + 1)!, k = 1..10: to double precision for u ≤ 1."""
+
+
 def log_sinhc(u: float) -> float:
-    """ln(sinh(u) / u) for u > 0, accurate from u → 0 to very large u."""
-    if u < 1e-4:
-        return u * u / 6.0
+    """ln(sinh(u) / u) for u > 0, accurate to double precision from u → 0 to very large u.
+
+    Below u = 1 the ratio is 1 + q with q summed as a series and the log taken by log1p:
+    ln(sinh(u)/u) computed directly loses every digit q has below 1e-16 (at u = 1e-4, 7 of
+    16), which moved a near-taut cable's root by parts in 1e8.
+    """
+    if u < 1.0:
+        square, power, q = u * u, 1.0, 0.0
+        for term in _SINHC_TERMS:
+            power *= square
+            q += term * power
+        return math.log1p(q)
     if u > 20.0:
         return u - math.log(2.0) - math.log(u) + math.log1p(-math.exp(-2.0 * u))
     return math.log(math.sinh(u) / u)
 
 
+def _log_sinhc_slope(u: float) -> float:
+    """d/du ln(sinh(u) / u) = coth(u) - 1/u, matching :func:`log_sinhc`'s branches."""
+    if u < 0.1:  # coth u - 1/u cancels here: its series
+        return u / 3.0 - u**3 / 45.0 + 2.0 * u**5 / 945.0
+    if u > 20.0:
+        return 1.0 - 1.0 / u + 2.0 / math.expm1(2.0 * u)
+    return 1.0 / math.tanh(u) - 1.0 / u
+
+
 def solve_sinhc(ratio: float) -> float:
-    """The u > 0 with sinh(u)/u = ratio, for ratio > 1."""
+    """The u > 0 with sinh(u)/u = ratio, for ratio > 1.
+
+    Newton's method on ln(sinh u / u) = ln ratio, kept inside a bracket of the root (a step
+    that would leave it bisects instead): the left side is increasing and convex, so the
+    iteration converges from its start, ln(sinh u/u) ≈ u²/6 inverted, in a few steps to a
+    relative 1e-15 (scipy's brentq gave the same root ~10 times slower, and scipy cost every
+    command 0.5 s to import).
+    """
     target = math.log(ratio)
-    upper = 1.0
-    while log_sinhc(upper) < target:
-        upper *= 2.0
-    return brentq(lambda u: log_sinhc(u) - target, 1e-300, upper, xtol=1e-300, rtol=1e-15)
+    low, high = 0.0, 1.0
+    while log_sinhc(high) < target:
+        low, high = high, high * 2.0
+    u = min(max(math.sqrt(6.0 * target), low), high)
+    for _ in range(200):
+        error = log_sinhc(u) - target
+        if error == 0.0:
+            return u
+        if error < 0.0:
+            low = u
+        else:
+            high = u
+        slope = _log_sinhc_slope(u)
+        step = error / slope if slope > 0.0 else math.inf
+        following = u - step
+        if not low < following < high:
+            following = 0.5 * (low + high)
+        if abs(following - u) <= 1e-15 * u or high - low <= 1e-15 * high:
+            return following
+        u = following
+    return u
 
 
 @dataclass(frozen=True, slots=True)

@@ -20,11 +20,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal, Protocol, TypeVar
+from typing import TYPE_CHECKING, Literal, Protocol, TypeVar
 
 import numpy as np
 import numpy.typing as npt
-from scipy.interpolate import CubicSpline
+
+if TYPE_CHECKING:
+    from scipy.interpolate import CubicSpline
 
 __all__ = [
     "AngleSample",
@@ -386,6 +388,10 @@ class Waypoints:
             object.__setattr__(self, "yaw_rad", yaw)
         object.__setattr__(self, "points", points)
         object.__setattr__(self, "times_s", times)
+        # Imported here, not at the top: scipy costs every command 0.7 s to import, and only
+        # missions with waypoint paths need it.
+        from scipy.interpolate import CubicSpline
+
         spline = CubicSpline(times, np.column_stack([points, yaw]), axis=0, bc_type="clamped")
         object.__setattr__(self, "_spline", spline)
 

@@ -3,15 +3,18 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
+from decimal import Decimal, getcontext
 
 import numpy as np
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import quad
-from scipy.optimize import minimize
+from scipy.optimize import brentq, minimize
 
-from groundstation.catenary import NEAR_TAUT_SLACK_RATIO, solve_catenary
+from groundstation.catenary import NEAR_TAUT_SLACK_RATIO, log_sinhc, solve_catenary, solve_sinhc
 from groundstation.constants import GRAVITY_M_S2
 
 coordinate = st.floats(-2.0, 2.0, allow_nan=False)
@@ -265,3 +268,40 @@ def test_zero_density_gives_shape_without_forces() -> None:
 def test_sample_needs_two_points() -> None:
     with pytest.raises(ValueError, match="at least 2"):
         solve_catenary((0, 0, 1), (0.6, 0, 1), 1.0).sample(1)
+
+
+# --- the sinhc root -------------------------------------------------------------------------
+
+
+def _log_sinhc_50_digits(u: float) -> float:
+    getcontext().prec = 50
+    d = Decimal(u)
+    e = d.exp()
+    return float((((e - 1 / e) / 2) / d).ln())
+
+
+@pytest.mark.parametrize("u", np.logspace(-8, 1.2, 60))
+def test_log_sinhc_is_exact_to_double_precision(u: float) -> None:
+    assert log_sinhc(float(u)) == pytest.approx(_log_sinhc_50_digits(float(u)), rel=2e-15)
+
+
+@pytest.mark.parametrize("ratio", [*(1.0 + np.logspace(-14, 0, 15)), *np.logspace(0.05, 12, 15)])
+def test_newton_finds_the_root_brent_finds(ratio: float) -> None:
+    """The solver the station uses (Newton kept in a bracket) against scipy's brentq on the
+    same equation, from near-taut cables (ratio → 1) to ends almost together (ratio ≫ 1)."""
+    target = math.log(ratio)
+    upper = 1.0
+    while log_sinhc(upper) < target:
+        upper *= 2.0
+    brent = brentq(lambda u: log_sinhc(u) - target, 1e-300, upper, xtol=1e-300, rtol=1e-15)
+    assert solve_sinhc(float(ratio)) == pytest.approx(brent, rel=4e-15)
+
+
+def test_the_mission_commands_import_no_scipy() -> None:
+    """`catenary check` and the station's models start without scipy (0.7 s to import)."""
+    code = (
+        "import sys, groundstation.mission, groundstation.station; print(sorted("
+        "m for m in sys.modules if m in ('scipy.optimize', 'scipy.interpolate')))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

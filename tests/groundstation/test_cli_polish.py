@@ -33,7 +33,7 @@ MCAP_MAGIC = b"\x89MCAP0\r\n"  # the MCAP specification's first bytes of a file
 @pytest.mark.parametrize(
     ("argv", "commands"),
     [
-        ([], ["check", "fly", "log", "replay", "sim", "report"]),
+        ([], ["check", "fly", "log", "replay", "sim", "sweep", "report"]),
         (["log"], ["info", "recover"]),
         (["sim"], ["serve"]),
     ],
