@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.optimize import brentq
 
 from groundstation.catenary import solve_catenary
 
@@ -38,8 +37,7 @@ def floor_arc(
     if not 0.0 < chord < length_m:
         raise ValueError(f"cannot lay {length_m:g} m of cable between ends {chord:.3f} m apart")
     # Arc of central angle θ: length = R θ, chord = 2 R sin(θ/2)  ⇒  sin(θ/2)/(θ/2) = chord/length.
-    ratio = chord / length_m
-    half = brentq(lambda x: math.sin(x) / x - ratio, 1e-9, math.pi - 1e-12)
+    half = _inverse_sinc(chord / length_m)
     radius = length_m / (2.0 * half)
     along = (b - a) / chord
     side = np.asarray(bulge, dtype=float) - np.dot(bulge, along) * along
@@ -50,6 +48,20 @@ def floor_arc(
     centre = middle - side * radius * math.cos(half)
     angles = np.linspace(-half, half, 4001)
     return centre + radius * (np.outer(np.sin(angles), along) + np.outer(np.cos(angles), side))
+
+
+def _inverse_sinc(ratio: float) -> float:
+    """The x in (0, π) with sin(x)/x = ratio, for 0 < ratio < 1, by bisection (sin(x)/x
+    falls from 1 to 0 there) to the last bit."""
+    low, high = 0.0, math.pi
+    while True:
+        middle = 0.5 * (low + high)
+        if not low < middle < high:
+            return middle
+        if math.sin(middle) / middle > ratio:
+            low = middle
+        else:
+            high = middle
 
 
 def hanging(start: np.ndarray, end: np.ndarray, length_m: float) -> np.ndarray:

@@ -16,13 +16,16 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pybullet
-from scipy.spatial.transform import Rotation
 
 from groundstation.mission.schema import Mission
 from groundstation.vehicles import VehicleProfile
+
+if TYPE_CHECKING:
+    from scipy.spatial.transform import Rotation
 
 CABLE_RADIUS_M = 0.004
 CABLE_ROLLING_FRICTION_M = 0.005
@@ -85,6 +88,10 @@ def _quad_shape(client: int, profile: VehicleProfile) -> int:
 
 def _segment_orientations(points: np.ndarray) -> list[Rotation]:
     """World orientation of each segment: its local z axis along the cable."""
+    # scipy is imported where a world is built, not with the module: it costs every
+    # `catenary` command 0.3 s or more to import.
+    from scipy.spatial.transform import Rotation
+
     result = []
     for a, b in itertools.pairwise(points):
         direction = (b - a) / np.linalg.norm(b - a)
@@ -221,6 +228,8 @@ def _build_robot(
         linkJointAxis=[[0.0, 0.0, 1.0]] * links,
         physicsClientId=client,
     )
+    from scipy.spatial.transform import Rotation  # see _segment_orientations
+
     parent = Rotation.identity()
     for joint, orientation in enumerate(_segment_orientations(points)):
         relative = (parent.inv() * orientation).as_quat()
