@@ -28,7 +28,7 @@ Threading:
   vehicle carries on.
 
 Modules: :mod:`.fleet` (the driver), :mod:`.vehicle` (one link and its threads),
-:mod:`.setup` (parameters, log block), :mod:`.sender` (the cflib calls), :mod:`.mailbox`
+:mod:`.setup` (parameters, log block), :mod:`.sender` (the cflib calls), :mod:`drivers.mailbox`
 (the hand-over), :mod:`.telemetry` (pure conversions).
 """
 

@@ -2,9 +2,8 @@
 
 Nothing here touches cflib or a thread: yaw → quaternion for the full-state setpoint, clamping a
 setpoint into the packet's int16 millimetre range, decoding the supervisor's ``supervisor.info``
-bitfield, converting the controller's thrust command to newtons, the staleness watchdog
-that tells a dead link from a live one by the age of the last telemetry packet, and the test
-that the Kalman filter has settled on the mocap after a reset.
+bitfield, converting the controller's thrust command to newtons, and the test that the Kalman
+filter has settled on the mocap after a reset.
 """
 
 from __future__ import annotations
@@ -74,40 +73,6 @@ def thrust_newtons(command: float, newtons_per_unit: float) -> float:
     if not math.isfinite(command):
         return math.nan
     return max(0.0, command) * newtons_per_unit
-
-
-class StalenessWatchdog:
-    """Tells whether packets still arrive: stale once none came for more than ``timeout_s``.
-
-    Args:
-        timeout_s: the longest silence of a live link (s).
-        clock: monotonic time source (s); injectable for tests.
-    """
-
-    def __init__(self, timeout_s: float, clock: Callable[[], float]) -> None:
-        if not timeout_s > 0:
-            raise ValueError(f"timeout must be positive, got {timeout_s}")
-        self.timeout_s = timeout_s
-        self._clock = clock
-        self._last_s: float | None = None
-
-    def arm(self) -> None:
-        """Start watching now, as if a packet had just arrived."""
-        self._last_s = self._clock()
-
-    def feed(self) -> None:
-        """A packet arrived."""
-        self._last_s = self._clock()
-
-    def age_s(self) -> float:
-        """Time since the last packet (s); nan before :meth:`arm`."""
-        last = self._last_s
-        return math.nan if last is None else self._clock() - last
-
-    def stale(self) -> bool:
-        """True once armed and silent for longer than the timeout."""
-        last = self._last_s
-        return last is not None and self._clock() - last > self.timeout_s
 
 
 class EstimatorSettling:

@@ -4,7 +4,7 @@ Threads touching a :class:`CrazyflieVehicle`:
 
 * the **caller** (the station's asyncio loop): ``send_*``, ``reset_estimator``, ``arm``,
   ``takeoff``, ``land``, ``emergency_stop`` only put mail in the
-  :class:`~drivers.crazyflie.mailbox.Mailbox`; ``status`` reads the latest telemetry
+  :class:`~drivers.mailbox.Mailbox`; ``status`` reads the latest telemetry
   snapshot. None of them does I/O or waits.
 * the **worker** (one per vehicle, ``cf-<name>``): takes mail and calls cflib's ``send_*``,
   which on a radio link blocks until the radio thread takes the packet (up to 2 s).
@@ -30,7 +30,6 @@ from typing import Any
 
 from drivers.base import DriverError
 from drivers.crazyflie.cflib_output import first_line
-from drivers.crazyflie.mailbox import Mailbox
 from drivers.crazyflie.sender import (
     ARM,
     DISARM,
@@ -56,11 +55,12 @@ from drivers.crazyflie.setup import (
 )
 from drivers.crazyflie.telemetry import (
     EstimatorSettling,
-    StalenessWatchdog,
     SupervisorInfo,
     newtons_per_thrust_unit,
     thrust_newtons,
 )
+from drivers.mailbox import Mailbox
+from drivers.staleness import StalenessWatchdog
 from groundstation.types import LinkState, Pose, Setpoint, VehicleStatus
 from groundstation.vehicles import VehicleProfile
 

@@ -17,12 +17,10 @@ from hypothesis import strategies as st
 
 from drivers.base import DriverError
 from drivers.crazyflie import CrazyflieFleet
-from drivers.crazyflie.mailbox import COMMAND, URGENT, Mailbox
 from drivers.crazyflie.setup import POSITION_VARIANCES
 from drivers.crazyflie.telemetry import (
     WIRE_LIMIT,
     EstimatorSettling,
-    StalenessWatchdog,
     SupervisorInfo,
     clamp_wire,
     newtons_per_thrust_unit,
@@ -30,6 +28,8 @@ from drivers.crazyflie.telemetry import (
     yaw_quaternion,
 )
 from drivers.crazyflie.vehicle import CrazyflieVehicle, LinkSettings
+from drivers.mailbox import COMMAND, URGENT, Mailbox
+from drivers.staleness import StalenessWatchdog
 from groundstation.mission.schema import VehicleSpec
 from groundstation.types import LinkState, MocapFrame, Pose, Setpoint, vector
 from groundstation.vehicles import get_profile

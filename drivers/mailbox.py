@@ -1,4 +1,4 @@
-"""The hand-over between the station's thread and one vehicle's sender thread.
+"""The hand-over between the station's thread and one vehicle's sender thread (every driver).
 
 The station puts; the worker takes. Putting never blocks beyond a short lock (no I/O happens
 under it). Three kinds of mail, taken in this order:
