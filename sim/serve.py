@@ -1,33 +1,39 @@
 """`catenary sim serve`: the simulated lab in real time, as a lab on the network.
 
 Each simulated quad is a Crazyflie answering CRTP over UDP (cflib's ``udp://`` driver) on
-ports 19850, 19851, ...; the mocap is an OptiTrack Motive server (NatNet 4.1: command port
-1510, frames unicast to the client's data port 1511) streaming cf1, cf2 and the box at the
-mission's rate. The real drivers connect to it unmodified — the station cannot tell it from a
-lab, which is the point.
+ports 19850, 19851, ... — or, with the MAVLink protocol, a PX4 autopilot answering MAVLink 2
+over UDP (pymavlink's ``udpout:``) on ports 14540, 14541, ... (:mod:`sim.mavlink`); the
+mocap is an OptiTrack Motive server (NatNet 4.1: command port 1510, frames unicast to the
+client's data port 1511) streaming cf1, cf2 and the box at the mission's rate. The real
+drivers connect to it unmodified — the station cannot tell it from a lab, which is the point.
 
 One asyncio loop does everything, on one thread: it steps the physics to each mocap frame
-at the wall-clock time the frame is due, publishes the frame, lets each emulated Crazyflie
-send the log data that is due, and answers datagrams in between. Nothing is shared across
-threads.
+at the wall-clock time the frame is due, publishes the frame, lets each emulated vehicle
+run its periodic work (log data, telemetry, failsafes), and answers datagrams in between.
+Nothing is shared across threads.
 """
 
 from __future__ import annotations
 
 import asyncio
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import Literal
 
 from groundstation.mission.plan import vehicle_profiles
 from groundstation.mission.schema import Mission
 from sim.crtp.emulator import CrazyflieEmulator
 from sim.lab import VEHICLES, SimLab, Truth
+from sim.mavlink.emulator import DRILL_KINDS, Px4Emulator
 from sim.natnet import NatNetServer
 
 CRTP_FIRST_PORT = 19850
+MAVLINK_FIRST_PORT = 14540
 NATNET_COMMAND_PORT = 1510
 NATNET_DATA_PORT = 1511
+
+Protocol = Literal["crtp", "mavlink"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -56,10 +62,14 @@ class LabHost:
         mission: the lab to build (its vehicles, cable, box, floor, mocap rate and body names).
         seed: the mocap noise seed.
         host: the address every endpoint binds (loopback by default).
-        crtp_first_port: cf1's UDP port; cf2 gets the next one.
+        crtp_first_port: cf1's UDP port with the CRTP protocol; cf2 gets the next one.
         natnet_ports: the NatNet command and data ports.
         speed: pace as a multiple of real time.
         cut: a link to close mid-flight, if any.
+        protocol: ``crtp`` (Crazyflies for cflib) or ``mavlink`` (PX4 for pymavlink).
+        mavlink_first_port: cf1's UDP port with the MAVLink protocol (system id 1); cf2 the
+            next one (system id 2).
+        drops: MAVLink only: per vehicle, the message types its link loses (a drill).
     """
 
     def __init__(
@@ -72,13 +82,18 @@ class LabHost:
         natnet_ports: tuple[int, int] = (NATNET_COMMAND_PORT, NATNET_DATA_PORT),
         speed: float = 1.0,
         cut: LinkCut | None = None,
+        protocol: Protocol = "crtp",
+        mavlink_first_port: int = MAVLINK_FIRST_PORT,
+        drops: Mapping[str, frozenset[str]] | None = None,
     ) -> None:
         self.mission = mission
         self.lab = SimLab(mission, seed=seed)
         self.host = host
         self.speed = speed
         self.cut = cut
-        self.ports = {name: crtp_first_port + i for i, name in enumerate(VEHICLES)}
+        self.protocol = protocol
+        first = crtp_first_port if protocol == "crtp" else mavlink_first_port
+        self.ports = {name: first + i for i, name in enumerate(VEHICLES)}
         self.natnet = NatNetServer(
             dict(mission.mocap.bodies),
             host=host,
@@ -86,17 +101,28 @@ class LabHost:
             data_port=natnet_ports[1],
             clock=lambda: self.lab.time_s,
         )
-        masses = [profile.mass_kg for profile in vehicle_profiles(mission)]
-        self.emulators = {
-            name: CrazyflieEmulator(
-                name,
-                self.lab.vehicle(name),
-                clock=lambda: self.lab.time_s,
-                state=self._state_of(name),
-                mass_kg=mass,
-            )
-            for name, mass in zip(VEHICLES, masses, strict=True)
-        }
+        profiles = dict(zip(VEHICLES, vehicle_profiles(mission), strict=True))
+        self.emulators: dict[str, CrazyflieEmulator | Px4Emulator] = {}
+        for index, (name, profile) in enumerate(profiles.items()):
+            if protocol == "crtp":
+                self.emulators[name] = CrazyflieEmulator(
+                    name,
+                    self.lab.vehicle(name),
+                    clock=lambda: self.lab.time_s,
+                    state=self._state_of(name),
+                    mass_kg=profile.mass_kg,
+                )
+            else:
+                px4 = Px4Emulator(
+                    name,
+                    self.lab.vehicle(name),
+                    clock=lambda: self.lab.time_s,
+                    state=self._state_of(name),
+                    max_thrust_n=profile.max_thrust_n,
+                    system_id=index + 1,
+                )
+                px4.drop = (drops or {}).get(name, frozenset())
+                self.emulators[name] = px4
         self.stats = HostStats()
         self._flying_since: dict[str, float] = {}
         self._closed = False
@@ -175,6 +201,18 @@ def parse_cut(text: str) -> LinkCut:
     if not after >= 0.0:
         raise ValueError(f"'{text}': the seconds must not be negative")
     return LinkCut(name, after)
+
+
+def parse_drop(text: str) -> tuple[str, frozenset[str]]:
+    """``--drop NAME:WHAT`` (WHAT setpoints or mocap) → the vehicle and the message types its
+    MAVLink link loses (ValueError for people)."""
+    name, _, what = text.partition(":")
+    kinds = DRILL_KINDS.get(what)
+    if name not in VEHICLES or kinds is None:
+        raise ValueError(
+            f"'{text}' is not NAME:WHAT with NAME cf1 or cf2 and WHAT {' or '.join(DRILL_KINDS)}"
+        )
+    return name, kinds
 
 
 async def serve(host: LabHost, ready: Callable[[LabHost], None], stop: asyncio.Event) -> None:

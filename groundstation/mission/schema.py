@@ -84,13 +84,24 @@ Gains3 = tuple[float, float, float]
 VehicleName = Literal["cf1", "cf2"]
 
 
+MavlinkId = Annotated[int, BeforeValidator(_not_bool), Field(ge=1, le=255)]
+
+
 class VehicleSpec(_Model):
-    """One quadrotor: its name in the station, how to reach it, and its physical profile."""
+    """One quadrotor: its name in the station, how to reach it, and its physical profile.
+
+    ``system_id``, ``component_id`` and ``baud`` are the mavlink driver's: the vehicle's
+    MAVLink ids (default: system 1 for cf1, 2 for cf2; component 1, the autopilot) and the
+    rate of a serial link (bit/s; required for one, refused for a network address).
+    """
 
     name: VehicleName
     uri: str | None = None
     profile: str = DEFAULT_PROFILE
     initial_position_m: Vec3 | None = None
+    system_id: MavlinkId | None = None
+    component_id: MavlinkId = 1
+    baud: Annotated[int, BeforeValidator(_not_bool)] | None = None
 
     @field_validator("profile")
     @classmethod
@@ -101,11 +112,33 @@ class VehicleSpec(_Model):
         return profile
 
 
+class MavlinkSpec(_Model):
+    """How the mavlink driver talks to the vehicles.
+
+    Attributes:
+        gcs_system_id, gcs_component_id: the station's own MAVLink ids (255 and 190, a
+            ground station's, by default).
+        mocap_message: how mocap poses reach the autopilot's estimator: ``odometry``
+            (ODOMETRY, 245 bytes) or ``vision_position_estimate`` (48 bytes: for slow radios).
+        mocap_rate_hz: poses forwarded per second per vehicle; None: every mocap frame.
+            PX4's EKF2 wants 30-50 Hz at least.
+        connect_timeout_s: the whole connect of both vehicles — heartbeat, telemetry
+            requests, parameters (s).
+    """
+
+    gcs_system_id: MavlinkId = 255
+    gcs_component_id: MavlinkId = 190
+    mocap_message: Literal["odometry", "vision_position_estimate"] = "odometry"
+    mocap_rate_hz: Annotated[float, Field(ge=5.0, le=1000.0)] | None = None
+    connect_timeout_s: Annotated[float, Field(gt=0.0, le=60.0)] = 10.0
+
+
 class FleetSpec(_Model):
-    """The two vehicles and the driver that flies them."""
+    """The two vehicles and the driver that flies them (``mavlink``: its settings)."""
 
     driver: Literal["sim", "crazyflie", "mavlink"] = "sim"
     vehicles: tuple[VehicleSpec, VehicleSpec]
+    mavlink: MavlinkSpec = MavlinkSpec()
 
 
 class MocapSpec(_Model):

@@ -33,6 +33,7 @@ from groundstation.mission.plan import (
     roll_face_starts,
     vehicle_profiles,
 )
+from groundstation.mission.links import BAUD_RATES, parse_mavlink_address
 from groundstation.mission.plausibility import heavy_cable_field, plausibility_warnings
 from groundstation.mission.schema import (
     MAX_FACES,
@@ -45,6 +46,7 @@ from groundstation.mission.schema import (
     RollStep,
     Step,
     TakeoffStep,
+    VehicleSpec,
     WaypointsSpec,
 )
 from groundstation.mission.source import Finding, LoadedMission, Path_
@@ -229,6 +231,7 @@ def _check_fleet(loaded: LoadedMission) -> None:
                 (*path, "uri"),
                 f"'{vehicle.uri}' is not a {fleet.driver} uri (starts with {' or '.join(schemes)})",
             )
+        _check_mavlink_keys(loaded, index, vehicle)
         position = vehicle.initial_position_m
         if position is not None and not mission.safety.geofence.contains(position):
             raise loaded.error((*path, "initial_position_m"), "outside the geofence")
@@ -256,6 +259,58 @@ def _check_fleet(loaded: LoadedMission) -> None:
     bodies = list(mission.mocap.bodies.values())
     if len(set(bodies)) != len(bodies):
         raise loaded.error(("mocap", "bodies"), "two bodies share one mocap name")
+    _check_mavlink_fleet(loaded)
+
+
+def _check_mavlink_keys(loaded: LoadedMission, index: int, vehicle: VehicleSpec) -> None:
+    """A MAVLink vehicle's connection string and baud; its keys only with the mavlink driver."""
+    path: Path_ = ("fleet", "vehicles", index)
+    if loaded.mission.fleet.driver != "mavlink":
+        for key in ("system_id", "baud"):
+            if getattr(vehicle, key) is not None:
+                raise loaded.error((*path, key), f"{key} is for the mavlink driver only")
+        return
+    if vehicle.uri is None:
+        return
+    try:
+        address = parse_mavlink_address(vehicle.uri)
+    except ValueError as exc:
+        raise loaded.error((*path, "uri"), str(exc)) from None
+    if address.is_serial and vehicle.baud is None:
+        raise loaded.error(path, f"{vehicle.name} on {address.device} needs a baud")
+    if not address.is_serial and vehicle.baud is not None:
+        raise loaded.error((*path, "baud"), f"a baud is for a serial link, not {vehicle.uri}")
+    if vehicle.baud is not None and vehicle.baud not in BAUD_RATES:
+        rates = ", ".join(str(rate) for rate in BAUD_RATES)
+        raise loaded.error((*path, "baud"), f"{vehicle.baud} is not a serial rate ({rates})")
+
+
+def _check_mavlink_fleet(loaded: LoadedMission) -> None:
+    """Two MAVLink vehicles need two system ids; poses cannot go faster than mocap gives them."""
+    mission = loaded.mission
+    fleet = mission.fleet
+    ids = mavlink_system_ids(fleet.vehicles)
+    if fleet.driver == "mavlink" and ids[0] == ids[1] and fleet.vehicles[0].uri == (
+        fleet.vehicles[1].uri
+    ):
+        raise loaded.error(
+            ("fleet", "vehicles", 1, "system_id"),
+            f"both vehicles are system {ids[0]} on {fleet.vehicles[1].uri}: give each its own",
+        )
+    rate = fleet.mavlink.mocap_rate_hz
+    if rate is not None and rate > mission.mocap.rate_hz:
+        raise loaded.error(
+            ("fleet", "mavlink", "mocap_rate_hz"),
+            f"{rate:g} Hz is faster than the mocap's {mission.mocap.rate_hz:g} Hz",
+        )
+
+
+def mavlink_system_ids(vehicles: tuple[VehicleSpec, ...]) -> tuple[int, ...]:
+    """Each vehicle's MAVLink system id: as given, else its place in the fleet (1, 2)."""
+    return tuple(
+        index + 1 if vehicle.system_id is None else vehicle.system_id
+        for index, vehicle in enumerate(vehicles)
+    )
 
 
 def _check_plan_order(loaded: LoadedMission) -> None:
