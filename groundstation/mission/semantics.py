@@ -25,6 +25,7 @@ from groundstation.box import (
 from groundstation.box import pivot_point as box_pivot
 from groundstation.constants import GRAVITY_M_S2
 from groundstation.formation import sag_profile
+from groundstation.mission.links import BAUD_RATES, parse_mavlink_address
 from groundstation.mission.plan import (
     PlannedStep,
     box_geometry,
@@ -33,7 +34,6 @@ from groundstation.mission.plan import (
     roll_face_starts,
     vehicle_profiles,
 )
-from groundstation.mission.links import BAUD_RATES, parse_mavlink_address
 from groundstation.mission.plausibility import heavy_cable_field, plausibility_warnings
 from groundstation.mission.schema import (
     MAX_FACES,
@@ -290,8 +290,10 @@ def _check_mavlink_fleet(loaded: LoadedMission) -> None:
     mission = loaded.mission
     fleet = mission.fleet
     ids = mavlink_system_ids(fleet.vehicles)
-    if fleet.driver == "mavlink" and ids[0] == ids[1] and fleet.vehicles[0].uri == (
-        fleet.vehicles[1].uri
+    if (
+        fleet.driver == "mavlink"
+        and ids[0] == ids[1]
+        and fleet.vehicles[0].uri == (fleet.vehicles[1].uri)
     ):
         raise loaded.error(
             ("fleet", "vehicles", 1, "system_id"),
