@@ -11,7 +11,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
 
-from groundstation.types import MocapFrame, Setpoint, VehicleStatus
+from groundstation.types import LinkState, MocapFrame, Setpoint, VehicleStatus
 
 
 class DriverError(Exception):
@@ -68,3 +68,12 @@ class FleetDriver(ABC):
     @abstractmethod
     async def close(self) -> None:
         """Close the links; idempotent."""
+
+
+def closed_status() -> VehicleStatus:
+    """What a driver reports of a vehicle whose link is not open (before connect, after close)."""
+    nan = float("nan")
+    return VehicleStatus(
+        armed=False, flying=False, battery_v=nan, link_quality=0.0, thrust_n=nan,
+        link=LinkState.CLOSED,
+    )  # fmt: skip

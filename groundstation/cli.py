@@ -136,12 +136,17 @@ def _replay(args: argparse.Namespace) -> int:
 
 
 def _check_sim_serve(args: argparse.Namespace) -> None:
-    """One port per vehicle from --crtp-port on, all of them clear of the NatNet port."""
+    """One port per vehicle from --crtp-port (or --mavlink-port) on, clear of the NatNet port;
+    --drop only with the MAVLink protocol."""
     from groundstation.types import VEHICLES
 
     _check_mission_file(args)
-    crtp = flags.check_port_block("--crtp-port", args.crtp_port, len(VEHICLES))
-    flags.check_distinct("--natnet-command-port", args.natnet_command_port, "--crtp-port", crtp)
+    flag = "--crtp-port" if args.protocol == "crtp" else "--mavlink-port"
+    first = args.crtp_port if args.protocol == "crtp" else args.mavlink_port
+    block = flags.check_port_block(flag, first, len(VEHICLES))
+    flags.check_distinct("--natnet-command-port", args.natnet_command_port, flag, block)
+    if args.drop and args.protocol != "mavlink":
+        raise FlagError("--drop", "drills a MAVLink link: use it with --protocol mavlink")
 
 
 def _sim_serve(args: argparse.Namespace) -> int:
@@ -256,7 +261,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim_commands = sim.add_subparsers(dest="sim_command", metavar="SIM_COMMAND")
     serve = sim_commands.add_parser(
         "serve",
-        help="the simulated lab in real time: Crazyflies on CRTP over UDP, mocap on NatNet",
+        help="the simulated lab in real time: Crazyflies on CRTP (or PX4 on MAVLink) over "
+        "UDP, mocap on NatNet",
     )
     serve.add_argument("mission", metavar="MISSION.yaml")
     serve.add_argument(
@@ -268,7 +274,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="address to serve on (default 127.0.0.1: this machine only)",
     )
     serve.add_argument(
+        "--protocol",
+        choices=("crtp", "mavlink"),
+        default="crtp",
+        help="the vehicles' protocol: crtp (Crazyflies, for cflib) or mavlink (PX4, for "
+        "pymavlink); default crtp",
+    )
+    serve.add_argument(
         "--crtp-port", type=flags.port, default=19850, help="cf1's UDP port (cf2: +1)"
+    )
+    serve.add_argument(
+        "--mavlink-port",
+        type=flags.port,
+        default=14540,
+        help="with --protocol mavlink: cf1's UDP port, system id 1 (cf2: +1, system id 2)",
     )
     serve.add_argument("--natnet-command-port", type=flags.port, default=1510)
     serve.add_argument(
@@ -281,6 +300,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--close-link",
         metavar="NAME@SECONDS",
         help="failure drill: close that vehicle's socket after it has flown SECONDS",
+    )
+    serve.add_argument(
+        "--drop",
+        metavar="NAME:WHAT",
+        action="append",
+        default=[],
+        help="failure drill (mavlink): that vehicle's link loses every message of WHAT: "
+        "setpoints or mocap; may be repeated",
     )
     serve.set_defaults(
         handler=_sim_serve, check_flags=_check_sim_serve, interrupted="before the lab was served"

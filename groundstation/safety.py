@@ -311,9 +311,10 @@ class SafetyMonitor:
 
     A required body unseen by mocap for longer than ``mocap_timeout_s`` makes the station HOLD,
     and for longer than ``land_after_s`` LAND; a body never seen counts its age from the first
-    :meth:`update`. A vehicle whose link is LOST makes it LAND. An emergency-stop request gives
-    EMERGENCY_STOP. LAND and EMERGENCY_STOP latch (an emergency stop still overrides a latched
-    LAND); HOLD clears as soon as every required body is fresh again.
+    :meth:`update`. A vehicle whose link is LOST, or that reports a fault, makes it LAND. An
+    emergency-stop request gives EMERGENCY_STOP. LAND and EMERGENCY_STOP latch (an emergency
+    stop still overrides a latched LAND); HOLD clears as soon as every required body is fresh
+    again.
 
     Args:
         limits: the timeouts (``mocap_timeout_s``, ``land_after_s``).
@@ -336,6 +337,7 @@ class SafetyMonitor:
         estop_requested: bool,
         *,
         required: tuple[str, ...] | None = None,
+        faults: Mapping[str, str] | None = None,
     ) -> SafetyVerdict:
         """The verdict for this tick.
 
@@ -346,6 +348,7 @@ class SafetyMonitor:
             links: by vehicle name, the state of its link.
             estop_requested: whether someone asked for an emergency stop.
             required: bodies that must be fresh this tick, instead of the constructor's.
+            faults: by vehicle name, a fault it reports (``VehicleStatus.fault``): LAND.
 
         Returns:
             The verdict: the latched one once LAND or EMERGENCY_STOP has been decided.
@@ -359,6 +362,9 @@ class SafetyMonitor:
         if self._latched is not None:
             return self._latched
         verdict = self._assess(now_s, self._started_s, body_last_seen_s, links, required)
+        if faults and verdict.action is not SafetyAction.LAND:
+            words = "; ".join(f"{name}: {fault}" for name, fault in faults.items())
+            verdict = SafetyVerdict(SafetyAction.LAND, f"{words}: landing")
         if verdict.action is SafetyAction.LAND:
             self._latched = verdict
         return verdict

@@ -29,12 +29,20 @@ def sim_serve(args: argparse.Namespace) -> int:
     except MissionError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    from sim.serve import LabHost, parse_cut
+    from sim.serve import LabHost, parse_cut, parse_drop
 
     try:
         cut = parse_cut(args.close_link) if args.close_link else None
     except ValueError as exc:
         print(f"error: --close-link: {exc}", file=sys.stderr)
+        return 2
+    drops: dict[str, frozenset[str]] = {}
+    try:
+        for text in args.drop:
+            name, kinds = parse_drop(text)
+            drops[name] = drops.get(name, frozenset()) | kinds
+    except ValueError as exc:
+        print(f"error: --drop: {exc}", file=sys.stderr)
         return 2
     host = LabHost(
         mission,
@@ -43,11 +51,15 @@ def sim_serve(args: argparse.Namespace) -> int:
         crtp_first_port=args.crtp_port,
         natnet_ports=(args.natnet_command_port, args.natnet_data_port),
         cut=cut,
+        protocol=args.protocol,
+        mavlink_first_port=args.mavlink_port,
+        drops=drops,
     )
     try:
         asyncio.run(_serve_until_signalled(host))
     except OSError as exc:
-        ports = f"{args.crtp_port}-{args.crtp_port + 1}, {args.natnet_command_port}"
+        first = host.ports["cf1"]
+        ports = f"{first}-{first + 1}, {args.natnet_command_port}"
         print(
             f"error: cannot serve the simulated lab on {args.host} (UDP ports {ports}): "
             f"{exc.strerror or exc}",
@@ -60,7 +72,7 @@ def sim_serve(args: argparse.Namespace) -> int:
 
 
 def _print_stats(host: LabHost) -> None:
-    """What each emulated Crazyflie received and where it ended; the frames served."""
+    """What each emulated vehicle received and where it ended; the frames served."""
     stats = host.stats
     truth = host.final_truth
     for name, emulator in host.emulators.items():
@@ -68,6 +80,9 @@ def _print_stats(host: LabHost) -> None:
         words = f"{name}: {s.datagrams_in} datagrams in, {s.ignored} ignored as unusable"
         if name in stats.links_cut:
             words += ", link cut by the drill"
+        commander = getattr(emulator, "commander", None)
+        if commander is not None:  # a PX4: say whether it is still armed
+            words += ", armed" if commander.armed else ", disarmed"
         if truth is not None:
             vehicle = truth.vehicles[name]
             words += f"; ended at z {vehicle.position[2]:.2f} m, thrust {vehicle.thrust_n:.2f} N"
@@ -94,7 +109,12 @@ def _ready(host: LabHost) -> None:
     mission = host.mission
     print(f"simulated lab for {mission.name} on {host.host} (Ctrl-C to stop):")
     for name, port in host.ports.items():
-        print(f"  {name}    udp://{host.host}:{port}  (Crazyflie, CRTP over UDP)")
+        if host.protocol == "mavlink":
+            words = f"udpout:{host.host}:{port}  (PX4, MAVLink 2 over UDP, system id "
+            words += f"{host.emulators[name].system_id})"  # type: ignore[union-attr]
+        else:
+            words = f"udp://{host.host}:{port}  (Crazyflie, CRTP over UDP)"
+        print(f"  {name}    {words}")
     bodies = ", ".join(f"{name}={body}" for name, body in mission.mocap.bodies.items())
     print(
         f"  mocap  optitrack (NatNet 4.1) at {host.host}, command port "
@@ -103,9 +123,13 @@ def _ready(host: LabHost) -> None:
     if host.cut is not None:
         cut = host.cut
         print(f"  drill  {cut.vehicle}'s link closes {cut.after_flying_s:g} s after take-off")
+    for name, emulator in host.emulators.items():
+        for kind in sorted(getattr(emulator, "drop", ())):
+            print(f"  drill  {name}'s link loses every {kind}")
     warning = exposure_warning(
         host.host, "fly the simulated vehicles and read its mocap", "the simulated lab"
     )
     if warning:
         print(warning, file=sys.stderr, flush=True)
-    print("fly it: catenary fly MISSION.yaml --fleet crazyflie", flush=True)
+    fleet = "mavlink" if host.protocol == "mavlink" else "crazyflie"
+    print(f"fly it: catenary fly MISSION.yaml --fleet {fleet}", flush=True)

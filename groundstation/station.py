@@ -20,7 +20,11 @@ flags, so they are safe to call from the asyncio loop's thread between ticks.
 Before arming, the vehicles' onboard estimators are reset and the loop ticks on the ground,
 forwarding the mocap, until every vehicle reports its estimator settled (a Crazyflie's Kalman
 filter starts from its boot position otherwise); a vehicle that does not settle within
-:data:`ESTIMATOR_SETTLE_TIMEOUT_S` ends the flight before take-off.
+:data:`ESTIMATOR_SETTLE_TIMEOUT_S` ends the flight before take-off. Then the loop arms them and
+ticks on the ground until each reports armed; a vehicle that refuses (an autopilot's words in
+``VehicleStatus.fault``) or does not arm within :data:`ARM_TIMEOUT_S` ends it there, every
+vehicle told to disarm. A fault reported in flight (a vehicle that left the mode it was flown
+in) makes the safety monitor land both.
 """
 
 from __future__ import annotations
@@ -78,6 +82,8 @@ ABORT_LAND_S = 3.0
 ABORT_WAIT_S = ABORT_LAND_S + 1.5
 ESTIMATOR_SETTLE_TIMEOUT_S = 5.0
 """Longest wait after the start for the onboard estimators to settle on the mocap (s)."""
+ARM_TIMEOUT_S = 12.0
+"""Longest wait after the arming request for every vehicle to report armed (s)."""
 DISARM_TIMEOUT_S = 1.0
 """Longest wait after landing for the vehicles to report themselves disarmed (s)."""
 
@@ -216,8 +222,14 @@ class Station:
                 self.recorder, success=False, wall_time_s=time.perf_counter() - wall_start
             )
             return FlightResult(*refused, metrics)
-        wall_start = time.perf_counter()  # the flight's own wall time: not the wait on the ground
         self.fleet.arm()
+        refused = await self._wait_armed()
+        if refused is not None:
+            metrics = compute_metrics(
+                self.recorder, success=False, wall_time_s=time.perf_counter() - wall_start
+            )
+            return FlightResult(*refused, metrics)
+        wall_start = time.perf_counter()  # the flight's own wall time: not the wait on the ground
         index, runner = 0, None
         outcome, reason = Outcome.COMPLETED, "every step done"
         abort_until: float | None = None
@@ -249,6 +261,7 @@ class Station:
                     {name: s.link for name, s in statuses.items()},
                     self._estop,
                     required=self._required(runner),
+                    faults={name: s.fault for name, s in statuses.items() if s.fault},
                 )
                 abort = self._abort_reason(verdict)
                 if abort is not None:
@@ -431,6 +444,44 @@ class Station:
                 )
             self._publish_ground(frame, started, statuses, State.PREFLIGHT, missed)
         return None
+
+    async def _wait_armed(self) -> tuple[Outcome, str] | None:
+        """Tick on the ground until every vehicle reports armed (at once for vehicles that
+        arm as they are told; an autopilot may take a moment, or refuse).
+
+        Returns None once all are armed, or why the flight ends before take-off: a vehicle's
+        refusal in its words (then every vehicle is told to disarm), a lost link, a stop, or
+        :data:`ARM_TIMEOUT_S` without it.
+        """
+        deadline: float | None = None
+        while True:
+            statuses = self.fleet.status()
+            faults = [f"{name}: {s.fault}" for name, s in statuses.items() if s.fault]
+            if faults:
+                self.fleet.disarm()
+                return Outcome.FAILED, "; ".join(faults)
+            unarmed = [name for name, status in statuses.items() if not status.armed]
+            if not unarmed:
+                return None
+            frame, started, statuses, missed = await self._ground_frame()
+            now = frame.time_s
+            deadline = now + ARM_TIMEOUT_S if deadline is None else deadline
+            if self._estop:
+                self.fleet.emergency_stop()
+                return Outcome.INTERRUPTED, "emergency stop before take-off"
+            if self._stop_reason is not None:
+                self.fleet.disarm()
+                return Outcome.INTERRUPTED, self._stop_reason
+            lost = [n for n, status in statuses.items() if status.link is not LinkState.CONNECTED]
+            if lost:
+                self.fleet.disarm()
+                return Outcome.ABORTED, f"link lost before take-off: {', '.join(lost)}"
+            if now > deadline:
+                self.fleet.disarm()
+                return Outcome.FAILED, (
+                    f"{', '.join(unarmed)} did not report armed within {ARM_TIMEOUT_S:.0f} s"
+                )
+            self._publish_ground(frame, started, statuses, State.PREFLIGHT, missed)
 
     async def _ground_frame(self) -> tuple[MocapFrame, float, dict[str, VehicleStatus], int]:
         """The next frame on the ground, estimated and forwarded: frame, start time, statuses

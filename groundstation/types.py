@@ -138,6 +138,11 @@ class VehicleStatus:
         estimator_ready: the onboard estimator has settled on the mocap poses forwarded to it
             since :meth:`~drivers.base.FleetDriver.reset_estimators` (always True for a
             vehicle that does not estimate from them).
+        mode: the autopilot's flight mode in its own words (``OFFBOARD``); empty when it has
+            none to report.
+        fault: why the vehicle will not do what the station asked, or left what it was doing
+            on its own (a refused arming, a mode it fell back to), in words; the station ends
+            the flight on it. Empty while there is none.
     """
 
     armed: bool
@@ -149,3 +154,5 @@ class VehicleStatus:
     locked: bool = False
     estimator_ready: bool = True
     extra: dict[str, float] = field(default_factory=dict)
+    mode: str = ""
+    fault: str = ""

@@ -88,6 +88,7 @@ class LabHost:
     ) -> None:
         self.mission = mission
         self.lab = SimLab(mission, seed=seed)
+        self._truth_cache: Truth | None = None
         self.host = host
         self.speed = speed
         self.cut = cut
@@ -130,7 +131,15 @@ class LabHost:
         """The lab's exact state when it was closed."""
 
     def _state_of(self, name: str) -> Callable[[], object]:
-        return lambda: self.lab.truth().vehicles[name]
+        return lambda: self._truth().vehicles[name]
+
+    def _truth(self) -> Truth:
+        """The lab's exact state now, computed once per simulation instant (it costs ~0.4 ms
+        and every emulator asks for it several times a frame)."""
+        cached = self._truth_cache
+        if cached is None or cached.time_s != self.lab.time_s:
+            cached = self._truth_cache = self.lab.truth()
+        return cached
 
     async def start(self) -> None:
         """Bind every endpoint (raises OSError naming nothing: the caller says which)."""

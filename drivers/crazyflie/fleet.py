@@ -19,11 +19,12 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from drivers.base import DriverError, FleetDriver
+from drivers.base import DriverError, FleetDriver, closed_status
 from drivers.crazyflie import cflib_output
 from drivers.crazyflie.vehicle import CrazyflieVehicle, LinkSettings
+from drivers.parallel import close_all
 from groundstation.mission.schema import FleetSpec, Mission, VehicleSpec
-from groundstation.types import VEHICLES, LinkState, MocapFrame, Setpoint, VehicleStatus
+from groundstation.types import VEHICLES, MocapFrame, Setpoint, VehicleStatus
 from groundstation.vehicles import get_profile
 
 URI_SCHEMES = ("radio://", "udp://", "usb://")
@@ -181,7 +182,7 @@ class CrazyflieFleet(FleetDriver):
         self._closed = True
         vehicles, self._vehicles = list(self._vehicles.values()), {}
         if vehicles:
-            await asyncio.to_thread(_close_all, vehicles)
+            await asyncio.to_thread(close_all, vehicles, "cf")
 
     # --- commands (non-blocking) ----------------------------------------------------------
 
@@ -230,7 +231,7 @@ class CrazyflieFleet(FleetDriver):
         """Latest telemetry per vehicle; CLOSED for a fleet not connected or closed."""
         vehicles = self._vehicles
         return {
-            name: vehicles[name].status() if name in vehicles else _closed_status()
+            name: vehicles[name].status() if name in vehicles else closed_status()
             for name in VEHICLES
         }
 
@@ -253,23 +254,6 @@ def _check_specs(specs: Sequence[VehicleSpec]) -> tuple[VehicleSpec, ...]:
     return tuple(specs)
 
 
-def _closed_status() -> VehicleStatus:
-    nan = float("nan")
-    return VehicleStatus(
-        armed=False, flying=False, battery_v=nan, link_quality=0.0, thrust_n=nan,
-        link=LinkState.CLOSED,
-    )  # fmt: skip
-
-
 def _close_in_background(vehicles: Any) -> None:
     vehicles = list(vehicles)
-    threading.Thread(target=_close_all, args=(vehicles,), name="cf-close", daemon=True).start()
-
-
-def _close_all(vehicles: Any) -> None:
-    """Close the vehicles' links in parallel (each close may wait on a slow radio)."""
-    threads = [threading.Thread(target=v.close, name=f"cf-{v.name}-close") for v in vehicles]
-    for thread in threads:
-        thread.start()
-    for thread in threads:
-        thread.join()
+    threading.Thread(target=close_all, args=(vehicles, "cf"), name="cf-close", daemon=True).start()

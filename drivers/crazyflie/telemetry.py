@@ -12,6 +12,8 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
 
+from drivers.settling import Settling
+
 THRUST_COMMAND_FULL_SCALE = 65535.0
 """The firmware's 16-bit thrust command at which the motors give their maximum thrust."""
 
@@ -75,13 +77,12 @@ def thrust_newtons(command: float, newtons_per_unit: float) -> float:
     return max(0.0, command) * newtons_per_unit
 
 
-class EstimatorSettling:
+class EstimatorSettling(Settling):
     """Whether the onboard Kalman filter has settled on the mocap since its last reset.
 
     Settled: the largest of its position variances (``kalman.varPX/Y/Z``) stayed below
-    ``threshold_m2`` for ``samples`` log samples in a row, counting only samples that arrived
-    ``ignore_s`` or more after the reset (earlier ones may predate it). cflib's examples wait
-    the same way (variances steady below 1e-3 m²) before take-off.
+    ``threshold_m2`` for ``samples`` log samples in a row (:class:`drivers.settling.Settling`).
+    cflib's examples wait the same way (variances steady below 1e-3 m²) before take-off.
 
     Args:
         clock: monotonic time source (s).
@@ -97,26 +98,10 @@ class EstimatorSettling:
         samples: int = 5,
         ignore_s: float = 0.15,
     ) -> None:
-        self._clock = clock
+        super().__init__(clock, samples, ignore_s)
         self.threshold_m2 = threshold_m2
-        self.samples = samples
-        self.ignore_s = ignore_s
-        self._reset_s = -math.inf
-        self._below = 0
-
-    def reset(self) -> None:
-        """The filter was (or is about to be) reset: not settled until proven again."""
-        self._reset_s = self._clock()
-        self._below = 0
 
     def feed(self, variances_m2: Sequence[float]) -> None:
         """A log sample of the position variances arrived."""
-        if self._clock() - self._reset_s < self.ignore_s:
-            return
         low = bool(variances_m2) and all(v < self.threshold_m2 for v in variances_m2)
-        self._below = self._below + 1 if low else 0  # (a nan is not below anything)
-
-    @property
-    def settled(self) -> bool:
-        """Enough low-variance samples in a row since the last reset."""
-        return self._below >= self.samples
+        self.feed_result(low)  # (a nan is not below anything)
