@@ -72,6 +72,8 @@ _HEARTBEAT_PERIOD_S = 1.0
 _WORDS_WAIT_S = 0.2
 _KILL_REPEATS = 3
 HEARTBEAT_GRACE_S = 0.5
+ATTEMPTS = 3
+RETRY_S = 0.5
 """After an ACCEPTED, heartbeats this much later must show the change (s)."""
 LAND_HEIGHT_M = 0.0
 """Where the landing ramp ends (world z, m): the floor."""
@@ -101,7 +103,7 @@ class LinkSettings:
     ack_timeout_s: float = 3.0
     stream_rate_hz: float = 50.0
     station_silence_s: float = 0.5
-    stream_before_offboard_s: float = 1.2
+    stream_before_offboard_s: float = 1.5
 
 
 def open_connection(address: MavlinkAddress, baud: int | None, settings: LinkSettings) -> Any:
@@ -350,16 +352,24 @@ class MavlinkVehicle:
     def _command(
         self, command: int, params: tuple[float, ...], what: str, deadline_s: float
     ) -> bool:
-        if self._estopped or self.fault:
-            return False
-        try:
-            result, words = self._request(command, params, deadline_s)
-        except DriverError as exc:
-            return self._refused(str(exc).split(": ", 1)[-1])
-        if result != mavlink.MAV_RESULT_ACCEPTED:
-            why = f" ({words})" if words else ""
-            return self._refused(f"{what} refused by the vehicle: {result_words(result)}{why}")
-        return True
+        """Send a command until ACCEPTED: a TEMPORARILY_REJECTED is tried again after
+        ``RETRY_S`` (the vehicle may need a moment more of stream or estimate), up to
+        ``ATTEMPTS`` times within the deadline; any other refusal is final."""
+        for attempt in range(1, ATTEMPTS + 1):
+            if self._estopped or self.fault:
+                return False
+            try:
+                result, words = self._request(command, params, deadline_s)
+            except DriverError as exc:
+                return self._refused(str(exc).split(": ", 1)[-1])
+            if result == mavlink.MAV_RESULT_ACCEPTED:
+                return True
+            again = result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED and attempt < ATTEMPTS
+            if not again or self._clock() + RETRY_S >= deadline_s:
+                why = f" ({words})" if words else ""
+                return self._refused(f"{what} refused by the vehicle: {result_words(result)}{why}")
+            time.sleep(RETRY_S)
+        return False
 
     def _refused(self, words: str) -> bool:
         with self._state_lock:

@@ -178,6 +178,13 @@ class Px4Emulator(asyncio.DatagramProtocol):
     def is_open(self) -> bool:
         return self._transport is not None
 
+    @property
+    def address(self) -> tuple[str, int] | None:
+        """The bound (host, port), or None when closed."""
+        if self._transport is None:
+            return None
+        return self._transport.get_extra_info("sockname")[:2]
+
     def poll(self, now_s: float | None = None) -> None:
         """The commander's step, STATUSTEXTs, and the telemetry due; after every frame."""
         now = self._clock() if now_s is None else now_s

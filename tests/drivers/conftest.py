@@ -28,11 +28,15 @@ T = TypeVar("T")
 
 
 class EmulatedLab:
-    """The hover lab in real time, cf1 and cf2 as emulated Crazyflies on free UDP ports."""
+    """The hover lab in real time, cf1 and cf2 as emulated Crazyflies (or, with ``protocol``
+    ``mavlink``, PX4 autopilots with system ids 1 and 2 and the parameters ``px4_params``) on
+    free UDP ports."""
 
-    def __init__(self) -> None:
+    def __init__(self, protocol: str = "crtp", px4_params: dict[str, float] | None = None) -> None:
         from sim.lab import SimLab
 
+        self.protocol = protocol
+        self.px4_params = px4_params or {}
         self.mission: Mission = load_mission(HOVER).mission
         self.lab = SimLab(self.mission, seed=1)
         self.loop = asyncio.new_event_loop()
@@ -97,23 +101,14 @@ class EmulatedLab:
             self.loop.close()
 
     async def _main(self) -> None:
-        from sim.crtp import CrazyflieEmulator
-
         lab = self.lab
-        for spec in self.mission.fleet.vehicles:
-            name = spec.name
-            emulator = CrazyflieEmulator(
-                name,
-                lab.vehicle(name),
-                clock=lambda: lab.time_s,
-                state=lambda name=name: lab.truth().vehicles[name],
-                mass_kg=BOOT_MASS_KG,
-            )
+        for index, spec in enumerate(self.mission.fleet.vehicles):
+            emulator = self._emulator(spec.name, index)
             await self.loop.create_datagram_endpoint(
                 lambda emulator=emulator: emulator, local_addr=("127.0.0.1", 0)
             )
-            self.emulators[name] = emulator
-            self.ports[name] = emulator.address[1]
+            self.emulators[spec.name] = emulator
+            self.ports[spec.name] = emulator.address[1]
         self._ready.set()
         start = self.loop.time() - lab.time_s
         while not self._stop:
@@ -127,6 +122,26 @@ class EmulatedLab:
                     emulator.poll(lab.time_s)
         for emulator in self.emulators.values():
             emulator.close()
+
+    def _emulator(self, name: str, index: int) -> Any:
+        from sim.crtp import CrazyflieEmulator
+        from sim.mavlink import Px4Emulator
+
+        lab = self.lab
+        state = lambda name=name: lab.truth().vehicles[name]  # noqa: E731
+        if self.protocol == "mavlink":
+            return Px4Emulator(
+                name,
+                lab.vehicle(name),
+                clock=lambda: lab.time_s,
+                state=state,
+                max_thrust_n=1.0,
+                system_id=index + 1,
+                params=self.px4_params,
+            )
+        return CrazyflieEmulator(
+            name, lab.vehicle(name), clock=lambda: lab.time_s, state=state, mass_kg=BOOT_MASS_KG
+        )
 
 
 @pytest.fixture
