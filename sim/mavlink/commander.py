@@ -128,6 +128,8 @@ class Commander:
         self.mode = POSCTL
         self.failsafe = False
         """In the offboard-loss failsafe (its hold, then its action)."""
+        self.failsafe_started_s: float | None = None
+        """When the last offboard-loss failsafe began."""
         self.messages: list[str] = []
         """STATUSTEXTs not yet sent (the emulator drains them)."""
         self._target: FullState | None = None
@@ -154,6 +156,11 @@ class Commander:
         speed = math.sqrt(sum(v * v for v in state.velocity))
         low = state.position[2] <= QUAD_HALF_HEIGHT_M + LANDED_MARGIN_M
         return low and speed < LANDED_SPEED_M_S
+
+    @property
+    def last_setpoint_s(self) -> float | None:
+        """When the last valid setpoint came."""
+        return self._stream_last_s
 
     def stream_alive(self, now_s: float) -> bool:
         """Setpoints have come faster than 2 Hz for at least ``STREAM_MIN_S``."""
@@ -261,7 +268,7 @@ class Commander:
             last = self._stream_last_s
             if last is None or now_s - last > self.params.value("COM_OF_LOSS_T"):
                 self.failsafe = True
-                self._failsafe_since_s = now_s
+                self._failsafe_since_s = self.failsafe_started_s = now_s
                 self._enter(now_s, LOITER)
                 self.messages.append("failsafe: offboard signal lost, holding")
         since = self._failsafe_since_s
