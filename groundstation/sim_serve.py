@@ -55,6 +55,7 @@ def sim_serve(args: argparse.Namespace) -> int:
         mavlink_first_port=args.mavlink_port,
         drops=drops,
     )
+    host.on_events = _print_events
     try:
         asyncio.run(_serve_until_signalled(host))
     except OSError as exc:
@@ -69,6 +70,12 @@ def sim_serve(args: argparse.Namespace) -> int:
     with interrupts.deferred():  # served: a late signal only waits for the report
         _print_stats(host)
     return 0
+
+
+def _print_events(events: list[tuple[str, str]]) -> None:
+    """What the simulated vehicles say (a PX4's STATUSTEXTs), one line each, as they say it."""
+    for name, text in events:
+        print(f"{name}: {text}", flush=True)
 
 
 def _print_stats(host: LabHost) -> None:

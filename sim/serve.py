@@ -123,8 +123,12 @@ class LabHost:
                     system_id=index + 1,
                 )
                 px4.drop = (drops or {}).get(name, frozenset())
+                px4.on_text = lambda text, name=name: self.events.append((name, text))
                 self.emulators[name] = px4
         self.stats = HostStats()
+        self.events: list[tuple[str, str]] = []
+        """What the vehicles said (MAVLink: their STATUSTEXTs) not yet taken by ``on_events``."""
+        self.on_events: Callable[[list[tuple[str, str]]], None] | None = None
         self._flying_since: dict[str, float] = {}
         self._closed = False
         self.final_truth: Truth | None = None
@@ -173,6 +177,9 @@ class LabHost:
                     emulator.poll(now)
             self.stats.frames += 1
             self._drill(now)
+            if self.events and self.on_events is not None:
+                events, self.events = self.events, []
+                self.on_events(events)
 
     def _drill(self, now: float) -> None:
         """Close the drilled vehicle's socket once it has flown long enough."""

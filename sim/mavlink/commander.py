@@ -209,6 +209,7 @@ class Commander:
             if not forced and self.mode == OFFBOARD and not self.stream_alive(now_s):
                 return CommandResult(TEMPORARILY_REJECTED, "arming denied: no offboard signal")
             self.vehicle.arm(True)
+            self.messages.append("armed by command" + (" (forced)" if forced else ""))
             self._armed_since_s = now_s
             self._airborne = False
             self._landed_since_s = None
@@ -217,9 +218,12 @@ class Commander:
             return CommandResult(DENIED, f"arming: param1 {arm:g} is neither 1 nor 0")
         if self.armed and not forced and not self.landed:
             return CommandResult(TEMPORARILY_REJECTED, "disarming denied: not landed")
+        was_armed = self.armed
         self._disarm()
         if forced:
             self.messages.append("forced disarm: motors off")
+        elif was_armed:
+            self.messages.append("disarmed by command")
         return CommandResult(ACCEPTED)
 
     def land_now(self, now_s: float) -> CommandResult:

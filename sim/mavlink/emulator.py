@@ -155,6 +155,8 @@ class Px4Emulator(asyncio.DatagramProtocol):
         self.stats = Px4Stats()
         self.drop: frozenset[str] = frozenset()
         """Message types the link loses (a failure drill)."""
+        self.on_text: Callable[[str], None] | None = None
+        """Called with every STATUSTEXT's words (arming, refusals, failsafes)."""
         self._born_s = clock()
         self._peer: Any = None
         self._transport: asyncio.DatagramTransport | None = None
@@ -191,7 +193,7 @@ class Px4Emulator(asyncio.DatagramProtocol):
         truth = self._state()
         self.commander.step(now, _true_state(truth))
         for text in self.commander.messages:
-            self._send(mavlink.MAVLink_statustext_message(SEVERITY_WARNING, text.encode()[:50]))
+            self._say(text)
         self.commander.messages.clear()
         due = self.streams.due(now)
         if not due or self._peer is None:
@@ -297,9 +299,7 @@ class Px4Emulator(asyncio.DatagramProtocol):
             )
         )
         if outcome.text:
-            self._send(
-                mavlink.MAVLink_statustext_message(SEVERITY_WARNING, outcome.text.encode()[:50])
-            )
+            self._say(outcome.text)
 
     def _command(self, command: int, p: list[float], now: float) -> CommandResult:
         commander = self.commander
@@ -413,6 +413,12 @@ class Px4Emulator(asyncio.DatagramProtocol):
             self._send(mavlink.MAVLink_timesync_message(int(now * 1e9), message.ts1))
 
     # --- sending -----------------------------------------------------------------------------
+
+    def _say(self, text: str) -> None:
+        """A STATUSTEXT to the client, and the words to :attr:`on_text` (the host's log)."""
+        self._send(mavlink.MAVLink_statustext_message(SEVERITY_WARNING, text.encode()[:50]))
+        if self.on_text is not None:
+            self.on_text(text)
 
     def _send_param(self, value: Any) -> None:
         if value is not None:

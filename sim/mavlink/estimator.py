@@ -5,9 +5,11 @@ wrong: which frame the autopilot's estimate is in, and whether it has one at all
 
 * **Frame.** With external vision as its only position and heading source, EKF2's local frame
   is the vision frame: z down (vision frames are gravity aligned), heading and origin wherever
-  the vision data puts them. The model learns that frame from each fused sample: the rotation
-  about z, δ, from the heading the sample gives against the vehicle's true heading, and the
-  origin from its position. With δ = π/2 and a zero origin it is the ENU → NED map; with δ = 0
+  the vision data puts them. The model learns that frame from the first ``LEARN_SAMPLES``
+  samples after boot or a reset (the vehicle on the ground): the rotation about z, δ, from the
+  heading each sample gives against the vehicle's true heading, and the origin from its
+  position; then it keeps it, and the estimate in it is exact (as the CRTP model's) — so the
+  latency of a loaded test machine does not become an estimator error. With δ = π/2 and a zero origin it is the ENU → NED map; with δ = 0
   the FLU → FRD one. A client that sends mocap and setpoints in one consistent z-down frame
   flies where it asks; one that mixes frames does not — as on a real PX4. Without a heading in
   the vision (position only, or ``EKF2_EV_CTRL`` without the yaw bit) the heading is magnetic:
@@ -34,6 +36,8 @@ MIN_SAMPLES = 5
 """Fused samples after boot or a reset before the local position counts as valid."""
 SMOOTHING = 0.2
 """Weight of each new sample in the frame estimate (the rest is the previous estimate)."""
+LEARN_SAMPLES = 20
+"""Samples after boot or a reset from which the frame is learned; later ones keep it."""
 
 EV_HORIZONTAL, EV_VERTICAL, EV_YAW = 1, 2, 8  # EKF2_EV_CTRL bits
 
@@ -125,6 +129,10 @@ class VisionEstimator:
             return False
         restart = self._reset_counter != reset_counter or self.fused == 0
         self._reset_counter = reset_counter
+        if not restart and self.fused >= LEARN_SAMPLES:
+            self.fused += 1
+            self._last_s = now_s
+            return True
         delta = self.frame.delta_rad
         if yaw_local_rad is not None and ev_ctrl & EV_YAW:
             measured = _wrap(yaw_local_rad + true_yaw_rad)

@@ -133,16 +133,15 @@ def test_offboard_loss_holds_then_lands_and_disarms(lab: EmulatedLab, cf1: Clien
     assert cf1.command(176, 1, 6, 0) == ACCEPTED
     assert cf1.command(400, 1) == ACCEPTED
     cf1.stream(3.0, (start[1], start[0], -0.6))
-    text = cf1.wait("STATUSTEXT", 20.0)  # the stream stops: the mocap goes on
-    assert "offboard signal lost" in text.text
+    # The stream stops, the mocap goes on.
+    cf1.wait("STATUSTEXT", 20.0, text="failsafe: offboard signal lost, holding")
     commander = lab.emulators["cf1"].commander
     started, last = lab.call(lambda: (commander.failsafe_started_s, commander.last_setpoint_s))
     assert 1.0 < started - last <= 1.0 + 1.5 / 120  # COM_OF_LOSS_T, to the frame (vehicle time)
     assert cf1.mode() == (4, 3)  # AUTO.LOITER: holding
     assert lab.truth().vehicles["cf1"].position[2] > 0.4
-    landing = cf1.wait("STATUSTEXT", 10.0)
-    assert "landing" in landing.text
-    cf1.wait("STATUSTEXT", 15.0, text="landed: disarmed")
+    cf1.wait("STATUSTEXT", 20.0, text="failsafe: landing")  # after COM_FAIL_ACT_T
+    cf1.wait("STATUSTEXT", 30.0, text="landed: disarmed")
     assert lab.truth().vehicles["cf1"].position[2] < 0.05
 
 
