@@ -161,7 +161,7 @@ def test_drag_semicircle_completes_over_mavlink(labs: list[Px4Lab], tmp_path: Pa
 def test_a_cut_link_makes_the_station_land_the_other_and_exit_1(
     labs: list[Px4Lab], tmp_path: Path
 ) -> None:
-    lab = Px4Lab("hover", tmp_path, "--close-link", "cf2@4")
+    lab = Px4Lab("hover", tmp_path, "--close-link", "cf2@1.5")  # in the climb
     labs.append(lab)
     flown = lab.fly("--no-log")
     lab.stop()
