@@ -439,3 +439,14 @@ def test_bodies_chosen_at_construction() -> None:
     assert verdict == SafetyVerdict(
         SafetyAction.HOLD, "mocap has not seen box in 0.15 s (> 0.10 s): holding position"
     )
+
+
+def test_a_vehicle_fault_lands_and_latches() -> None:
+    monitor = SafetyMonitor(LIMITS)
+    seen = {name: 0.0 for name in ("cf1", "cf2", "box")}
+    links = {"cf1": LinkState.CONNECTED, "cf2": LinkState.CONNECTED}
+    assert monitor.update(0.0, seen, links, False).action is SafetyAction.OK
+    verdict = monitor.update(0.01, seen, links, False, faults={"cf2": "disarmed in the air"})
+    assert verdict.action is SafetyAction.LAND
+    assert verdict.reason == "cf2: disarmed in the air: landing"
+    assert monitor.update(0.02, seen, links, False).action is SafetyAction.LAND  # latched
