@@ -29,14 +29,17 @@ from drivers.mavlink.messages import mavlink
 
 TELEMETRY_RATES_HZ: Mapping[int, float] = {
     mavlink.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
-    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 50.0,
-    mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 50.0,
-    mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: 50.0,
+    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 20.0,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 10.0,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: 20.0,
     mavlink.MAVLINK_MSG_ID_SYS_STATUS: 2.0,
-    mavlink.MAVLINK_MSG_ID_ESTIMATOR_STATUS: 10.0,
-    mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 10.0,
+    mavlink.MAVLINK_MSG_ID_ESTIMATOR_STATUS: 5.0,
+    mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 5.0,
 }
-"""Messages asked for with MAV_CMD_SET_MESSAGE_INTERVAL, and their rates (Hz)."""
+"""Messages asked for with MAV_CMD_SET_MESSAGE_INTERVAL, and their rates (Hz). The station
+flies on the mocap, not on these: the estimator check, the thrust (cable tension, as the
+Crazyflie's 20 Hz log) and the link watchdog (about 60 messages a second, against the 0.5 s
+rule) need no more, and every message costs both ends CPU."""
 
 PARAMETERS = ("COM_OF_LOSS_T", "COM_OBL_RC_ACT", "EKF2_EV_CTRL", "EKF2_HGT_REF")
 MAX_OFFBOARD_LOSS_S = 5.0

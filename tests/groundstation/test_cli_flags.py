@@ -52,6 +52,26 @@ SERVE = ["sim", "serve", "missions/hover.yaml"]
             [*SERVE, "--seed", "-3"], "error: --seed: -3 is negative", id="serve-seed-negative"
         ),
         pytest.param(
+            [*SERVE, "--protocol", "mavlink", "--natnet-command-port", "14541"],
+            "error: --natnet-command-port: 14541 is taken by --mavlink-port",
+            id="natnet-port-on-mavlink-cf2",
+        ),
+        pytest.param(
+            [*SERVE, "--drop", "cf1:setpoints"],
+            "error: --drop: drills a MAVLink link: use it with --protocol mavlink",
+            id="drop-without-mavlink",
+        ),
+        pytest.param(
+            [*SERVE, "--protocol", "mavlink", "--drop", "cf3:mocap"],
+            "error: --drop: 'cf3:mocap' is not NAME:WHAT",
+            id="drop-unknown-vehicle",
+        ),
+        pytest.param(
+            [*SERVE, "--protocol", "sbus"],
+            "error: --protocol: invalid choice: 'sbus'",
+            id="protocol-unknown",
+        ),
+        pytest.param(
             [*FLY, "--no-log", "--speed", "1e-300"],
             "error: --speed: 1e-300 is outside 0.01–1000",
             id="speed-1e-300",
