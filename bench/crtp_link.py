@@ -16,13 +16,11 @@ Run: python bench/crtp_link.py [--runs N]. Prints a table; not a test.
 from __future__ import annotations
 
 import argparse
-import asyncio
 import bisect
 import statistics
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -32,6 +30,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from bench.served import serve_in_thread  # noqa: E402
 from groundstation.logs.reader import FlightLog  # noqa: E402
 from groundstation.mission import load_mission  # noqa: E402
 from sim.serve import LabHost  # noqa: E402
@@ -68,25 +67,7 @@ def run_once() -> dict[str, float]:
     arrivals = {name: _Arrivals(e.vehicle) for name, e in host.emulators.items()}
     for name, emulator in host.emulators.items():
         emulator.vehicle = arrivals[name]
-    stop = asyncio.Event()
-    ready = threading.Event()
-    loop = asyncio.new_event_loop()
-
-    def serve() -> None:
-        async def main() -> None:
-            try:
-                await host.start()
-                ready.set()
-                await host.run(stop)
-            finally:
-                host.close()  # on the loop, so the sockets really close
-                await asyncio.sleep(0)
-
-        loop.run_until_complete(main())
-
-    thread = threading.Thread(target=serve, daemon=True)
-    thread.start()
-    ready.wait(30.0)
+    stop = serve_in_thread(host)
     log = Path(tempfile.mkdtemp()) / "hover.mcap"
     command = [sys.executable, "-m", "groundstation.cli", "fly", str(MISSION)]
     flown = subprocess.run(
@@ -96,9 +77,7 @@ def run_once() -> dict[str, float]:
         text=True,
         timeout=180,
     )
-    loop.call_soon_threadsafe(stop.set)
-    thread.join(30.0)
-    loop.close()
+    stop()
     if flown.returncode != 0:
         raise SystemExit(f"the flight failed: {flown.stdout[-1500:]}{flown.stderr}")
     with FlightLog(log) as flight:

@@ -20,44 +20,26 @@ Run: python bench/mavlink_link.py [--runs N]. Prints a table; not a test.
 from __future__ import annotations
 
 import argparse
-import asyncio
 import bisect
-import socket
 import statistics
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from collections import Counter
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from bench.served import serve_in_thread  # noqa: E402
 from groundstation.logs.reader import FlightLog  # noqa: E402
 from groundstation.mission import load_mission  # noqa: E402
 from sim.serve import LabHost  # noqa: E402
-
-MISSION = ROOT / "missions" / "hover.yaml"
-
-
-def _free_port(block: int = 1) -> int:
-    while True:
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-            probe.bind(("127.0.0.1", 0))
-            first = probe.getsockname()[1]
-        try:
-            for port in range(first, first + block):
-                with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-                    s.bind(("127.0.0.1", port))
-        except OSError:
-            continue
-        return first
+from tests.end_to_end.px4_lab import free_udp_port, px4_mission  # noqa: E402
 
 
 def _key(north: float, east: float, down: float) -> tuple[float, float, float]:
@@ -94,14 +76,8 @@ class _Arrivals:
 
 
 def run_once(workdir: Path) -> dict[str, float]:
-    vehicle_port, command_port, data_port = _free_port(2), _free_port(), _free_port()
-    data = yaml.safe_load(MISSION.read_text())
-    data["fleet"]["driver"] = "mavlink"
-    for index, vehicle in enumerate(data["fleet"]["vehicles"]):
-        vehicle["uri"] = f"udpout:127.0.0.1:{vehicle_port + index}"
-    data["mocap"].update(kind="optitrack", host=f"127.0.0.1:{command_port}")
-    mission_file = workdir / "hover-px4.yaml"
-    mission_file.write_text(yaml.safe_dump(data))
+    vehicle_port, command_port, data_port = free_udp_port(2), free_udp_port(), free_udp_port()
+    mission_file = px4_mission("hover", workdir / "hover-px4.yaml", vehicle_port, command_port)
     host = LabHost(
         load_mission(mission_file).mission,
         protocol="mavlink",
@@ -117,25 +93,7 @@ def run_once(workdir: Path) -> dict[str, float]:
 
     host.natnet.publish_frame = timed_publish  # type: ignore[method-assign]
     arrivals = {name: _Arrivals(emulator) for name, emulator in host.emulators.items()}
-    stop = asyncio.Event()
-    ready = threading.Event()
-    loop = asyncio.new_event_loop()
-
-    def serve() -> None:
-        async def main() -> None:
-            try:
-                await host.start()
-                ready.set()
-                await host.run(stop)
-            finally:
-                host.close()
-                await asyncio.sleep(0)
-
-        loop.run_until_complete(main())
-
-    thread = threading.Thread(target=serve, daemon=True)
-    thread.start()
-    ready.wait(30.0)
+    stop = serve_in_thread(host)
     log = workdir / "hover.mcap"
     command = [sys.executable, "-m", "groundstation.cli", "fly", str(mission_file)]
     flown = subprocess.run(
@@ -145,9 +103,7 @@ def run_once(workdir: Path) -> dict[str, float]:
         text=True,
         timeout=180,
     )
-    loop.call_soon_threadsafe(stop.set)
-    thread.join(30.0)
-    loop.close()
+    stop()
     if flown.returncode != 0:
         said = "".join(f"{name}: {text}\n" for name, text in host.events)
         raise SystemExit(f"the flight failed: {flown.stdout[-1500:]}{flown.stderr}{said}")

@@ -19,12 +19,13 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from drivers.base import DriverError, FleetDriver, closed_status
+from drivers.base import DriverError
 from drivers.crazyflie import cflib_output
 from drivers.crazyflie.vehicle import CrazyflieVehicle, LinkSettings
+from drivers.fanout import VehicleFleet
 from drivers.parallel import close_all
 from groundstation.mission.schema import FleetSpec, Mission, VehicleSpec
-from groundstation.types import VEHICLES, MocapFrame, Setpoint, VehicleStatus
+from groundstation.types import VEHICLES
 from groundstation.vehicles import get_profile
 
 URI_SCHEMES = ("radio://", "udp://", "usb://")
@@ -68,7 +69,7 @@ def _default_factory(**kwargs: Any) -> Any:
     return Crazyflie(**kwargs)
 
 
-class CrazyflieFleet(FleetDriver):
+class CrazyflieFleet(VehicleFleet):
     """cf1 and cf2 as real (or CRTP-emulated) Crazyflies.
 
     Args:
@@ -183,57 +184,6 @@ class CrazyflieFleet(FleetDriver):
         vehicles, self._vehicles = list(self._vehicles.values()), {}
         if vehicles:
             await asyncio.to_thread(close_all, vehicles, "cf")
-
-    # --- commands (non-blocking) ----------------------------------------------------------
-
-    def reset_estimators(self) -> None:
-        for vehicle in self._vehicles.values():
-            vehicle.reset_estimator()
-
-    def arm(self) -> None:
-        for vehicle in self._vehicles.values():
-            vehicle.arm()
-
-    def disarm(self) -> None:
-        for vehicle in self._vehicles.values():
-            vehicle.disarm()
-
-    def takeoff(self, height_m: float, duration_s: float) -> None:
-        for vehicle in self._vehicles.values():
-            vehicle.takeoff(height_m, duration_s)
-
-    def land(self, duration_s: float) -> None:
-        for vehicle in self._vehicles.values():
-            vehicle.land(duration_s)
-
-    def send_setpoints(self, setpoints: Mapping[str, Setpoint]) -> None:
-        vehicles = self._vehicles
-        for name, setpoint in setpoints.items():
-            vehicle = vehicles.get(name)
-            if vehicle is not None:
-                vehicle.send_setpoint(setpoint)
-
-    def forward_mocap(self, frame: MocapFrame) -> None:
-        """Each vehicle's pose (its body carries the vehicle's name) to its onboard estimator."""
-        poses = frame.poses
-        for name, vehicle in self._vehicles.items():
-            pose = poses.get(name)
-            if pose is not None:
-                vehicle.send_pose(pose)
-
-    def emergency_stop(self) -> None:
-        for vehicle in self._vehicles.values():
-            vehicle.emergency_stop()
-
-    # --- status ---------------------------------------------------------------------------
-
-    def status(self) -> dict[str, VehicleStatus]:
-        """Latest telemetry per vehicle; CLOSED for a fleet not connected or closed."""
-        vehicles = self._vehicles
-        return {
-            name: vehicles[name].status() if name in vehicles else closed_status()
-            for name in VEHICLES
-        }
 
     def vehicle(self, name: str) -> CrazyflieVehicle:
         """One vehicle's link (for diagnostics and tests)."""

@@ -24,24 +24,25 @@ from __future__ import annotations
 import asyncio
 import threading
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
-from drivers.base import DriverError, FleetDriver, closed_status
+from drivers.base import DriverError
+from drivers.fanout import VehicleFleet
 from drivers.mavlink.messages import Target
 from drivers.mavlink.vehicle import LinkSettings, MavlinkVehicle, open_connection
 from drivers.parallel import close_all
 from groundstation.mission.links import MavlinkAddress, parse_mavlink_address
 from groundstation.mission.schema import FleetSpec, MavlinkSpec, Mission, VehicleSpec
 from groundstation.mission.semantics import mavlink_system_ids
-from groundstation.types import VEHICLES, MocapFrame, Setpoint, VehicleStatus
+from groundstation.types import VEHICLES, Pose
 from groundstation.vehicles import get_profile
 
 ARM_SEQUENCE_S = 10.0
 """Longest the OFFBOARD-then-arm sequence may take for both vehicles (s)."""
 
 
-class MavlinkFleet(FleetDriver):
+class MavlinkFleet(VehicleFleet):
     """cf1 and cf2 as PX4 vehicles (real, SITL, or the simulated lab's).
 
     Args:
@@ -124,10 +125,6 @@ class MavlinkFleet(FleetDriver):
 
     # --- commands (non-blocking) ----------------------------------------------------------
 
-    def reset_estimators(self) -> None:
-        for vehicle in self._vehicles.values():
-            vehicle.reset_estimator()
-
     def arm(self) -> None:
         """Start the OFFBOARD-then-arm sequence (see the module docstring)."""
         if self._arming is not None and self._arming.is_alive():
@@ -138,44 +135,8 @@ class MavlinkFleet(FleetDriver):
         )
         self._arming.start()
 
-    def disarm(self) -> None:
-        for vehicle in self._vehicles.values():
-            vehicle.disarm()
-
-    def takeoff(self, height_m: float, duration_s: float) -> None:
-        for vehicle in self._vehicles.values():
-            vehicle.takeoff(height_m, duration_s)
-
-    def land(self, duration_s: float) -> None:
-        for vehicle in self._vehicles.values():
-            vehicle.land(duration_s)
-
-    def send_setpoints(self, setpoints: Mapping[str, Setpoint]) -> None:
-        vehicles = self._vehicles
-        for name, setpoint in setpoints.items():
-            vehicle = vehicles.get(name)
-            if vehicle is not None:
-                vehicle.send_setpoint(setpoint)
-
-    def forward_mocap(self, frame: MocapFrame) -> None:
-        poses = frame.poses
-        for name, vehicle in self._vehicles.items():
-            pose = poses.get(name)
-            if pose is not None:
-                vehicle.send_pose(pose, frame.time_s)
-
-    def emergency_stop(self) -> None:
-        for vehicle in self._vehicles.values():
-            vehicle.emergency_stop()
-
-    # --- status ---------------------------------------------------------------------------
-
-    def status(self) -> dict[str, VehicleStatus]:
-        vehicles = self._vehicles
-        return {
-            name: vehicles[name].status() if name in vehicles else closed_status()
-            for name in VEHICLES
-        }
+    def _send_pose(self, vehicle: Any, pose: Pose, time_s: float) -> None:
+        vehicle.send_pose(pose, time_s)  # time-stamped: forwarded at most mocap_rate_hz
 
     def vehicle(self, name: str) -> MavlinkVehicle:
         """One vehicle's link (diagnostics, tests)."""

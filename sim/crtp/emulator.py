@@ -58,16 +58,14 @@ Where the emulation departs from the firmware (what :class:`sim.lab.SimVehicle` 
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import errno
 import logging
 import math
-import socket
 import struct
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Protocol, cast
+from typing import Any, Protocol
 
 from sim.crtp import commander as cmd
 from sim.crtp import localization as loc
@@ -87,6 +85,7 @@ from sim.crtp.supervisor import info_bitfield
 from sim.crtp.telemetry import Battery, VehicleState, sample
 from sim.crtp.toc import LOG_TOC_ENTRIES, PARAM_TOC_ENTRIES, Toc, TocEntry, check_distinct_crcs
 from sim.onboard import FirmwareStatus, FullState
+from sim.udp import UdpEndpoint
 
 __all__ = ["CrazyflieEmulator", "EmulatorStats", "VehicleCommands"]
 
@@ -97,9 +96,6 @@ PROTOCOL_VERSION = 12
 
 LINK_SOURCE = b"Bitcraze Crazyflie".ljust(30, b"\0")
 """Reply to 15:1 link source; cflib compares the first 18 bytes (reference §B3 row 1)."""
-
-RECEIVE_BUFFER_BYTES = 1 << 20
-"""Socket receive buffer requested (bytes; the kernel caps it at ``net.core.rmem_max``)."""
 
 EMERGENCY_STOP_WATCHDOG_S = 1.0
 """Keep-alive period of the emergency-stop watchdog once armed (s; reference §A4)."""
@@ -208,7 +204,7 @@ class EmulatorStats:
 Handler = Callable[[Packet, Any, float], None]
 
 
-class CrazyflieEmulator(asyncio.DatagramProtocol):
+class CrazyflieEmulator(UdpEndpoint):
     """A simulated quad's radio side: CRTP over UDP for cflib's ``udp://`` driver.
 
     Args:
@@ -292,18 +288,6 @@ class CrazyflieEmulator(asyncio.DatagramProtocol):
 
     # --- the host's API ---------------------------------------------------------------------
 
-    @property
-    def is_open(self) -> bool:
-        """Whether the emulator has a socket (between ``connection_made`` and ``close``)."""
-        return self._transport is not None
-
-    @property
-    def address(self) -> tuple[str, int] | None:
-        """The bound (host, port), or None when closed."""
-        if self._transport is None:
-            return None
-        return self._transport.get_extra_info("sockname")[:2]
-
     def poll(self, now_s: float | None = None) -> None:
         """Run the periodic work: log data due at ``now_s``, the emergency-stop watchdog.
 
@@ -377,27 +361,10 @@ class CrazyflieEmulator(asyncio.DatagramProtocol):
         Log blocks are dropped; the vehicle and its firmware keep running (an armed
         emergency-stop watchdog still trips in :meth:`poll`). Idempotent.
         """
-        transport, self._transport = self._transport, None
         self.log_blocks.reset()
-        if transport is not None:
-            transport.close()
+        self.close_socket()
 
     # --- asyncio.DatagramProtocol ------------------------------------------------------------
-
-    def connection_made(self, transport: asyncio.BaseTransport) -> None:
-        """Keep the transport the loop bound for this emulator."""
-        # The selector loop's datagram transport does not subclass DatagramTransport.
-        self._transport = cast(asyncio.DatagramTransport, transport)
-        # Datagrams queue in the kernel while the host steps the physics; ask for a larger
-        # buffer than the default (capped by net.core.rmem_max) so bursts are not dropped.
-        sock = transport.get_extra_info("socket")
-        if sock is not None:
-            with contextlib.suppress(OSError):
-                sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_BYTES)
-
-    def connection_lost(self, exc: Exception | None) -> None:
-        """The socket is closed."""
-        self._transport = None
 
     def error_received(self, exc: Exception) -> None:
         """A socket error (e.g. ICMP port unreachable from a client that left): counted."""

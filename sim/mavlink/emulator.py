@@ -29,15 +29,12 @@ A drill can make the link lose every message of some types (:attr:`Px4Emulator.d
 
 from __future__ import annotations
 
-import asyncio
-import contextlib
 import logging
 import math
-import socket
 from collections import Counter
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Any, cast
+from typing import Any
 
 from sim.crtp.telemetry import Battery, VehicleState
 from sim.mavlink import telemetry
@@ -55,12 +52,12 @@ from sim.mavlink.estimator import VisionEstimator
 from sim.mavlink.params import LAB_DEFAULTS, ParamStore
 from sim.mavlink.wire import Codec, Rejected, mavlink
 from sim.onboard.controller import yaw_of
+from sim.udp import UdpEndpoint
 
 __all__ = ["Px4Emulator", "Px4Stats"]
 
 logger = logging.getLogger(__name__)
 
-RECEIVE_BUFFER_BYTES = 1 << 20
 FRAME_LOCAL_NED, FRAME_LOCAL_FRD = 1, 20
 ESTIMATOR_TYPE_MOCAP = 6
 FORCE_SET = 512
@@ -114,7 +111,7 @@ class Px4Stats:
     last_peer: Any = None
 
 
-class Px4Emulator(asyncio.DatagramProtocol):
+class Px4Emulator(UdpEndpoint):
     """A simulated quad's MAVLink side, as PX4.
 
     Args:
@@ -159,7 +156,6 @@ class Px4Emulator(asyncio.DatagramProtocol):
         """Called with every STATUSTEXT's words (arming, refusals, failsafes)."""
         self._born_s = clock()
         self._peer: Any = None
-        self._transport: asyncio.DatagramTransport | None = None
         self._local_target: tuple[Any, Any, Any, float] | None = None
         self._handlers: dict[str, Callable[[Any, float], None]] = {
             "COMMAND_LONG": self._on_command,
@@ -175,17 +171,6 @@ class Px4Emulator(asyncio.DatagramProtocol):
         }
 
     # --- the host's API ---------------------------------------------------------------------
-
-    @property
-    def is_open(self) -> bool:
-        return self._transport is not None
-
-    @property
-    def address(self) -> tuple[str, int] | None:
-        """The bound (host, port), or None when closed."""
-        if self._transport is None:
-            return None
-        return self._transport.get_extra_info("sockname")[:2]
 
     def poll(self, now_s: float | None = None) -> None:
         """The commander's step, STATUSTEXTs, and the telemetry due; after every frame."""
@@ -227,21 +212,9 @@ class Px4Emulator(asyncio.DatagramProtocol):
 
     def close(self) -> None:
         """Close the socket (the link is gone); the vehicle and its failsafes run on."""
-        transport, self._transport = self._transport, None
-        if transport is not None:
-            transport.close()
+        self.close_socket()
 
     # --- asyncio.DatagramProtocol ------------------------------------------------------------
-
-    def connection_made(self, transport: asyncio.BaseTransport) -> None:
-        self._transport = cast(asyncio.DatagramTransport, transport)
-        sock = transport.get_extra_info("socket")
-        if sock is not None:
-            with contextlib.suppress(OSError):
-                sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_BYTES)
-
-    def connection_lost(self, exc: Exception | None) -> None:
-        self._transport = None
 
     def error_received(self, exc: Exception) -> None:
         logger.debug("%s: socket error %s", self.name, exc)

@@ -3,17 +3,17 @@
 The sim knows the vehicle's exact state; what is modelled is what a ground station can get
 wrong: which frame the autopilot's estimate is in, and whether it has one at all.
 
-* **Frame.** With external vision as its only position and heading source, EKF2's local frame
-  is the vision frame: z down (vision frames are gravity aligned), heading and origin wherever
-  the vision data puts them. The model learns that frame from the first ``LEARN_SAMPLES``
-  samples after boot or a reset (the vehicle on the ground): the rotation about z, δ, from the
-  heading each sample gives against the vehicle's true heading, and the origin from its
-  position; then it keeps it, and the estimate in it is exact (as the CRTP model's) — so the
-  latency of a loaded test machine does not become an estimator error. With δ = π/2 and a zero origin it is the ENU → NED map; with δ = 0
-  the FLU → FRD one. A client that sends mocap and setpoints in one consistent z-down frame
-  flies where it asks; one that mixes frames does not — as on a real PX4. Without a heading in
-  the vision (position only, or ``EKF2_EV_CTRL`` without the yaw bit) the heading is magnetic:
-  δ stays π/2 (the lab's y taken as north).
+* **Frame.** With external vision as its only position and heading source, EKF2's local frame is
+  the vision frame: z down (vision frames are gravity aligned), heading and origin wherever the
+  vision data puts them. The model learns that frame from the first ``LEARN_SAMPLES`` samples
+  after boot or a reset (the vehicle on the ground): the rotation about z, δ, from the heading
+  each sample gives against the vehicle's true heading, and the origin from its position; then
+  it keeps it, and the estimate in it is exact (as the CRTP model's) — so the latency of a
+  loaded test machine does not become an estimator error. With δ = π/2 and a zero origin it is
+  the ENU → NED map; with δ = 0 the FLU → FRD one. A client that sends mocap and setpoints in
+  one consistent z-down frame flies where it asks; one that mixes frames does not — as on a real
+  PX4. Without a heading in the vision (position only, or ``EKF2_EV_CTRL`` without the yaw bit)
+  the heading is magnetic: δ stays π/2 (the lab's y taken as north).
 * **Validity.** The local position is valid once ``MIN_SAMPLES`` vision samples were fused since
   boot or the last reset, and stays so while they keep coming at most ``EV_TIMEOUT_S`` apart;
   vision is fused only when ``EKF2_EV_CTRL`` has the horizontal and vertical position bits.

@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 import re
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -20,7 +19,8 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-import yaml
+
+from tests.end_to_end.px4_lab import free_udp_port, px4_mission
 
 pytestmark = pytest.mark.slow
 
@@ -29,38 +29,15 @@ CATENARY = [sys.executable, "-m", "groundstation.cli"]
 ON_FLOOR_M = 0.05
 
 
-def _free_udp_port(block: int = 1) -> int:
-    """A UDP port such that it and the ``block - 1`` after it are free now."""
-    for _ in range(100):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-            probe.bind(("127.0.0.1", 0))
-            first = probe.getsockname()[1]
-        if first + block - 1 > 65535:
-            continue
-        try:
-            for port in range(first, first + block):
-                with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-                    s.bind(("127.0.0.1", port))
-        except OSError:
-            continue
-        return first
-    raise RuntimeError("no free UDP ports")
-
-
 class Px4Lab:
     """`catenary sim serve --protocol mavlink` on free ports, and the mission that flies it."""
 
     def __init__(self, mission: str, tmp_path: Path, *extra: str) -> None:
-        self.vehicle_port = _free_udp_port(2)
-        self.command_port = _free_udp_port()
-        self.data_port = _free_udp_port()
-        data = yaml.safe_load((ROOT / "missions" / f"{mission}.yaml").read_text())
-        data["fleet"]["driver"] = "mavlink"
-        for index, vehicle in enumerate(data["fleet"]["vehicles"]):
-            vehicle["uri"] = f"udpout:127.0.0.1:{self.vehicle_port + index}"
-        data["mocap"].update(kind="optitrack", host=f"127.0.0.1:{self.command_port}")
-        self.mission = tmp_path / f"{mission}-px4.yaml"
-        self.mission.write_text(yaml.safe_dump(data))
+        self.vehicle_port = free_udp_port(2)
+        self.command_port = free_udp_port()
+        self.data_port = free_udp_port()
+        out = tmp_path / f"{mission}-px4.yaml"
+        self.mission = px4_mission(mission, out, self.vehicle_port, self.command_port)
         self.process = subprocess.Popen(
             [
                 *CATENARY, "sim", "serve", str(self.mission), "--protocol", "mavlink",
