@@ -10,9 +10,10 @@ per-vehicle ones, none of which blocks. A vehicle object offers ``reset_estimato
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, Self
 
-from drivers.base import FleetDriver, closed_status
+from drivers.base import DriverError, FleetDriver, closed_status
+from groundstation.mission.schema import Mission
 from groundstation.types import VEHICLES, MocapFrame, Pose, Setpoint, VehicleStatus
 
 
@@ -20,6 +21,19 @@ class VehicleFleet(FleetDriver):
     """The fan-out; subclasses open and close the links (``connect``, ``close``)."""
 
     _vehicles: dict[str, Any]
+    _closed: bool
+
+    @classmethod
+    def from_mission(cls, mission: Mission, **options: Any) -> Self:
+        """The fleet a mission describes (its ``fleet``); ``options`` as for the constructor."""
+        return cls(mission.fleet, **options)  # type: ignore[call-arg]
+
+    def _check_unopened(self, what: str) -> None:
+        """Raise DriverError unless ``connect`` may open the links now."""
+        if self._vehicles:
+            raise DriverError(f"{what}: already connected")
+        if self._closed:
+            raise DriverError(f"{what}: closed")
 
     def reset_estimators(self) -> None:
         for vehicle in self._vehicles.values():

@@ -24,7 +24,7 @@ from drivers.crazyflie import cflib_output
 from drivers.crazyflie.vehicle import CrazyflieVehicle, LinkSettings
 from drivers.fanout import VehicleFleet
 from drivers.parallel import close_all
-from groundstation.mission.schema import FleetSpec, Mission, VehicleSpec
+from groundstation.mission.schema import FleetSpec, VehicleSpec
 from groundstation.types import VEHICLES
 from groundstation.vehicles import get_profile
 
@@ -125,11 +125,6 @@ class CrazyflieFleet(VehicleFleet):
         self._vehicles: dict[str, CrazyflieVehicle] = {}
         self._closed = False
 
-    @classmethod
-    def from_mission(cls, mission: Mission, **options: Any) -> CrazyflieFleet:
-        """The fleet a mission describes; ``options`` as for the constructor."""
-        return cls(mission.fleet, **options)
-
     # --- lifecycle ------------------------------------------------------------------------
 
     async def connect(self) -> None:
@@ -139,10 +134,7 @@ class CrazyflieFleet(VehicleFleet):
             DriverError: one line per failed vehicle (joined by "; "), naming its URI; the
                 other vehicle's link is closed again.
         """
-        if self._vehicles:
-            raise DriverError("crazyflie fleet: already connected")
-        if self._closed:
-            raise DriverError("crazyflie fleet: closed")
+        self._check_unopened("crazyflie fleet")
         deadline_s = self._clock() + self._timeout_s
         await asyncio.to_thread(_init_cflib_drivers)
         cache = None

@@ -33,7 +33,7 @@ from drivers.mavlink.messages import Target
 from drivers.mavlink.vehicle import LinkSettings, MavlinkVehicle, open_connection
 from drivers.parallel import close_all
 from groundstation.mission.links import MavlinkAddress, parse_mavlink_address
-from groundstation.mission.schema import FleetSpec, MavlinkSpec, Mission, VehicleSpec
+from groundstation.mission.schema import FleetSpec, MavlinkSpec, VehicleSpec
 from groundstation.mission.semantics import mavlink_system_ids
 from groundstation.types import VEHICLES, Pose
 from groundstation.vehicles import get_profile
@@ -74,10 +74,6 @@ class MavlinkFleet(VehicleFleet):
         self._arming: threading.Thread | None = None
         self._closed = False
 
-    @classmethod
-    def from_mission(cls, mission: Mission, **options: Any) -> MavlinkFleet:
-        return cls(mission.fleet, **options)
-
     # --- lifecycle ------------------------------------------------------------------------
 
     async def connect(self) -> None:
@@ -86,10 +82,7 @@ class MavlinkFleet(VehicleFleet):
         Raises:
             DriverError: one line per failed vehicle (joined by "; "), naming its address.
         """
-        if self._vehicles:
-            raise DriverError("mavlink fleet: already connected")
-        if self._closed:
-            raise DriverError("mavlink fleet: closed")
+        self._check_unopened("mavlink fleet")
         deadline_s = self._clock() + self._timeout_s
         vehicles = {
             spec.name: MavlinkVehicle(
