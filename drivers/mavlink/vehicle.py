@@ -29,7 +29,7 @@ import math
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from drivers.base import DriverError
@@ -178,6 +178,8 @@ class MavlinkVehicle:
         """From when on the heartbeats must say OFFBOARD (None: not expected)."""
         self._expect_armed: float | None = None
         self._took_off = False
+        self._arming: bool | None = None
+        """What the last COMPONENT_ARM_DISARM sent asked for (None: none pending)."""
         self._reset_counter = 0
         self._forwarded_ned: tuple[float, float, float] | None = None
         self._last_pose_s = -math.inf
@@ -343,6 +345,7 @@ class MavlinkVehicle:
 
     def arm_motors(self, deadline_s: float) -> bool:
         """Arm; False (with :attr:`fault`) if refused; then checked against the heartbeats."""
+        self._arming = True
         if not self._command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0, 0.0), "arming",
                              deadline_s):  # fmt: skip
             return False
@@ -494,6 +497,11 @@ class MavlinkVehicle:
         before = self.telemetry
         self.telemetry = after = fold(before, message)
         if kind == "COMMAND_ACK":
+            if message.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+                arming, self._arming = self._arming, None
+                if arming is not None and message.result == mavlink.MAV_RESULT_ACCEPTED:
+                    # Its word for it, before the next heartbeat (1 Hz) says so too.
+                    self.telemetry = after = replace(after, armed=arming)
             with self._state_lock:
                 waiter = self._acks.pop(int(message.command), None)
             if waiter is not None:
@@ -577,6 +585,7 @@ class MavlinkVehicle:
 
     def _deliver(self, kind: object, value: Any) -> None:
         if kind == URGENT:
+            self._arming = False
             for _ in range(_KILL_REPEATS):
                 self._send(
                     command_message(
@@ -591,6 +600,7 @@ class MavlinkVehicle:
         elif value == _RESET:
             self._reset_counter += 1
         elif value == _DISARM:
+            self._arming = False
             self._send(command_message(self.target, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0.0))
         elif value[0] == "ramp":
             self._start_ramp(value[1], value[2])

@@ -10,12 +10,14 @@ processes print (a phase, a vehicle's words), never on a fixed sleep.
 from __future__ import annotations
 
 import json
+import queue
 import re
 import signal
 import subprocess
 import sys
+import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
@@ -48,18 +50,29 @@ class Px4Lab:
             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         )  # fmt: skip
         self.lines: list[str] = []
+        self._queue: queue.Queue[str] = queue.Queue()
+        threading.Thread(target=self._pump, daemon=True).start()
         self.read_until(lambda line: line.startswith("fly it:"), 60.0)
         self.output = ""
 
-    def read_until(self, done: object, timeout_s: float) -> str:
-        """Read its stdout until a line satisfies ``done`` (a callable); that line."""
+    def _pump(self) -> None:
+        """Its stdout, line by line, into the queue (a blocking read must not hang a test)."""
         assert self.process.stdout is not None
+        for line in self.process.stdout:
+            self._queue.put(line)
+        self._queue.put("")  # it ended
+
+    def read_until(self, done: Callable[[str], bool], timeout_s: float) -> str:
+        """Read its stdout until a line satisfies ``done``; that line."""
         deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            line = self.process.stdout.readline()
-            assert line, f"sim serve ended: {''.join(self.lines)}{self.process.stderr.read()}"  # type: ignore[union-attr]
+        while (left := deadline - time.monotonic()) > 0:
+            try:
+                line = self._queue.get(timeout=left)
+            except queue.Empty:
+                break
+            assert line, f"sim serve ended: {''.join(self.lines)}"
             self.lines.append(line)
-            if done(line):  # type: ignore[operator]
+            if done(line):
                 return line
         raise AssertionError(f"not printed within {timeout_s} s: {''.join(self.lines)}")
 
@@ -73,9 +86,12 @@ class Px4Lab:
         """Ctrl-C it; everything it printed."""
         if self.process.poll() is None:
             self.process.send_signal(signal.SIGINT)
-        out, err = self.process.communicate(timeout=30)
+        self.process.wait(timeout=30)
+        err = self.process.stderr.read()  # type: ignore[union-attr]
         assert self.process.returncode == 0, err
-        self.output = "".join(self.lines) + out
+        while (line := self._queue.get(timeout=10)) != "":
+            self.lines.append(line)
+        self.output = "".join(self.lines)
         return self.output
 
     def final(self, name: str) -> tuple[float, bool, int]:
@@ -96,7 +112,7 @@ def labs() -> Iterator[list[Px4Lab]]:
     for lab in started:
         if lab.process.poll() is None:
             lab.process.kill()
-        lab.process.communicate(timeout=30)
+        lab.process.wait(timeout=30)
 
 
 def test_hover_flies_over_mavlink_with_the_crazyflie_paths_figures(
@@ -166,17 +182,17 @@ def test_a_killed_station_leaves_the_vehicles_to_their_failsafe_which_lands_them
                 break
         fly.kill()  # SIGKILL: no landing, no goodbye
         fly.communicate(timeout=30)
-        for name in ("cf1", "cf2"):
-            lab.read_until(lambda line, n=name: line.startswith(f"{n}: failsafe: landing"), 60.0)
-        landed = set()
+        landed: set[str] = set()  # each vehicle's own words, in whichever order they come
         while landed != {"cf1", "cf2"}:
-            line = lab.read_until(lambda line: "landed: disarmed" in line, 60.0)
+            line = lab.read_until(lambda line: line.endswith(": landed: disarmed\n"), 60.0)
             landed.add(line.split(":", 1)[0])
     finally:
         fly.kill()
     lab.stop()
-    for name in ("cf1", "cf2"):
-        assert lab.said(name, "failsafe: offboard signal lost, holding")
+    for name in ("cf1", "cf2"):  # hold first, then land: PX4's order
+        said = lab.output
+        holding = said.index(f"{name}: failsafe: offboard signal lost, holding")
+        assert holding < said.index(f"{name}: failsafe: landing")
         height, armed, _ = lab.final(name)
         assert height < ON_FLOOR_M and not armed
 
