@@ -83,10 +83,13 @@ def test_metrics_go_into_a_directory_made_for_them(tmp_path: Path) -> None:
     ("args", "message"),
     [
         (["missing.yaml"], "error: missing.yaml: no such file"),
-        (["missions/roll.yaml", "--fleet", "mavlink"], "error: --fleet mavlink"),
         # No `catenary sim serve` (nor a lab) listening: the mocap is named, nothing is armed.
         (
             ["missions/roll.yaml", "--fleet", "crazyflie"],
+            "error: optitrack at 127.0.0.1: connection refused",
+        ),
+        (
+            ["missions/roll.yaml", "--fleet", "mavlink"],
             "error: optitrack at 127.0.0.1: connection refused",
         ),
         (["missions/roll.yaml", "--speed", "fast"], "'fast' is not realtime, max or a number"),
