@@ -51,7 +51,8 @@ class Px4Lab:
         )  # fmt: skip
         self.lines: list[str] = []
         self._queue: queue.Queue[str] = queue.Queue()
-        threading.Thread(target=self._pump, daemon=True).start()
+        self._pumping = threading.Thread(target=self._pump, daemon=True)
+        self._pumping.start()
         self.read_until(lambda line: line.startswith("fly it:"), 60.0)
         self.output = ""
 
@@ -91,8 +92,16 @@ class Px4Lab:
         assert self.process.returncode == 0, err
         while (line := self._queue.get(timeout=10)) != "":
             self.lines.append(line)
+        self.close_pipes()
         self.output = "".join(self.lines)
         return self.output
+
+    def close_pipes(self) -> None:
+        """Once it has ended: the reader thread done, both pipes closed."""
+        self._pumping.join(timeout=10)
+        for pipe in (self.process.stdout, self.process.stderr):
+            if pipe is not None:
+                pipe.close()
 
     def final(self, name: str) -> tuple[float, bool, int]:
         """Where a vehicle ended (z, m), whether still armed, and the datagrams it ignored."""
@@ -113,6 +122,7 @@ def labs() -> Iterator[list[Px4Lab]]:
         if lab.process.poll() is None:
             lab.process.kill()
         lab.process.wait(timeout=30)
+        lab.close_pipes()
 
 
 def test_hover_flies_over_mavlink_with_the_crazyflie_paths_figures(
