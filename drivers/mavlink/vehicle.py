@@ -497,11 +497,15 @@ class MavlinkVehicle:
         before = self.telemetry
         self.telemetry = after = fold(before, message)
         if kind == "COMMAND_ACK":
+            # An ACCEPTED is the vehicle's word for it, before the next heartbeat (1 Hz).
+            accepted = message.result == mavlink.MAV_RESULT_ACCEPTED
             if message.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
                 arming, self._arming = self._arming, None
-                if arming is not None and message.result == mavlink.MAV_RESULT_ACCEPTED:
-                    # Its word for it, before the next heartbeat (1 Hz) says so too.
+                if arming is not None and accepted:
                     self.telemetry = after = replace(after, armed=arming)
+            elif message.command == mavlink.MAV_CMD_DO_SET_MODE and accepted:
+                main, sub = PX4_OFFBOARD  # the only mode this driver asks for
+                self.telemetry = after = replace(after, custom_mode=main << 16 | sub << 24)
             with self._state_lock:
                 waiter = self._acks.pop(int(message.command), None)
             if waiter is not None:
