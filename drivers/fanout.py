@@ -9,7 +9,7 @@ per-vehicle ones, none of which blocks. A vehicle object offers ``reset_estimato
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any, Self
 
 from drivers.base import DriverError, FleetDriver, closed_status
@@ -85,3 +85,13 @@ class VehicleFleet(FleetDriver):
             name: vehicles[name].status() if name in vehicles else closed_status()
             for name in VEHICLES
         }
+
+
+def connect_failure(results: Sequence[object]) -> BaseException | None:
+    """What a concurrent connect of every vehicle raises: None if all opened; a bug (not a
+    DriverError) as it is; else one DriverError with each vehicle's line, joined by "; "."""
+    errors = [r for r in results if isinstance(r, BaseException)]
+    if not errors:
+        return None
+    bug = next((e for e in errors if not isinstance(e, DriverError)), None)
+    return bug or DriverError("; ".join(str(e) for e in errors))

@@ -22,7 +22,7 @@ from typing import Any
 from drivers.base import DriverError
 from drivers.crazyflie import cflib_output
 from drivers.crazyflie.vehicle import CrazyflieVehicle, LinkSettings
-from drivers.fanout import VehicleFleet
+from drivers.fanout import VehicleFleet, connect_failure
 from drivers.parallel import close_all
 from groundstation.mission.schema import FleetSpec, VehicleSpec
 from groundstation.types import VEHICLES
@@ -160,14 +160,12 @@ class CrazyflieFleet(VehicleFleet):
         except BaseException:
             _close_in_background(vehicles.values())
             raise
-        errors = [r for r in results if isinstance(r, BaseException)]
-        if errors:
+        error = connect_failure(results)
+        if error is not None:
             # In the background: cflib's close_link waits up to 1 s for its receive thread,
             # and the error is due within the timeout.
             _close_in_background(vehicles.values())
-            if not all(isinstance(e, DriverError) for e in errors):
-                raise next(e for e in errors if not isinstance(e, DriverError))
-            raise DriverError("; ".join(str(e) for e in errors))
+            raise error
         self._vehicles = vehicles
 
     async def close(self) -> None:

@@ -28,7 +28,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from drivers.base import DriverError
-from drivers.fanout import VehicleFleet
+from drivers.fanout import VehicleFleet, connect_failure
 from drivers.mavlink.messages import Target
 from drivers.mavlink.vehicle import LinkSettings, MavlinkVehicle, open_connection
 from drivers.parallel import close_all
@@ -101,12 +101,10 @@ class MavlinkFleet(VehicleFleet):
             *(asyncio.to_thread(v.open, deadline_s) for v in vehicles.values()),
             return_exceptions=True,
         )
-        errors = [r for r in results if isinstance(r, BaseException)]
-        if errors:
+        error = connect_failure(results)
+        if error is not None:
             await asyncio.to_thread(close_all, vehicles.values(), "mav")
-            if not all(isinstance(e, DriverError) for e in errors):
-                raise next(e for e in errors if not isinstance(e, DriverError))
-            raise DriverError("; ".join(str(e) for e in errors))
+            raise error
         self._vehicles = vehicles
 
     async def close(self) -> None:
