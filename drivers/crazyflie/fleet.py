@@ -19,11 +19,13 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from drivers.base import DriverError, FleetDriver
+from drivers.base import DriverError
 from drivers.crazyflie import cflib_output
 from drivers.crazyflie.vehicle import CrazyflieVehicle, LinkSettings
-from groundstation.mission.schema import FleetSpec, Mission, VehicleSpec
-from groundstation.types import VEHICLES, LinkState, MocapFrame, Setpoint, VehicleStatus
+from drivers.fanout import VehicleFleet, connect_failure
+from drivers.parallel import close_all
+from groundstation.mission.schema import FleetSpec, VehicleSpec
+from groundstation.types import VEHICLES
 from groundstation.vehicles import get_profile
 
 URI_SCHEMES = ("radio://", "udp://", "usb://")
@@ -67,7 +69,7 @@ def _default_factory(**kwargs: Any) -> Any:
     return Crazyflie(**kwargs)
 
 
-class CrazyflieFleet(FleetDriver):
+class CrazyflieFleet(VehicleFleet):
     """cf1 and cf2 as real (or CRTP-emulated) Crazyflies.
 
     Args:
@@ -123,11 +125,6 @@ class CrazyflieFleet(FleetDriver):
         self._vehicles: dict[str, CrazyflieVehicle] = {}
         self._closed = False
 
-    @classmethod
-    def from_mission(cls, mission: Mission, **options: Any) -> CrazyflieFleet:
-        """The fleet a mission describes; ``options`` as for the constructor."""
-        return cls(mission.fleet, **options)
-
     # --- lifecycle ------------------------------------------------------------------------
 
     async def connect(self) -> None:
@@ -137,10 +134,7 @@ class CrazyflieFleet(FleetDriver):
             DriverError: one line per failed vehicle (joined by "; "), naming its URI; the
                 other vehicle's link is closed again.
         """
-        if self._vehicles:
-            raise DriverError("crazyflie fleet: already connected")
-        if self._closed:
-            raise DriverError("crazyflie fleet: closed")
+        self._check_unopened("crazyflie fleet")
         deadline_s = self._clock() + self._timeout_s
         await asyncio.to_thread(_init_cflib_drivers)
         cache = None
@@ -166,14 +160,12 @@ class CrazyflieFleet(FleetDriver):
         except BaseException:
             _close_in_background(vehicles.values())
             raise
-        errors = [r for r in results if isinstance(r, BaseException)]
-        if errors:
+        error = connect_failure(results)
+        if error is not None:
             # In the background: cflib's close_link waits up to 1 s for its receive thread,
             # and the error is due within the timeout.
             _close_in_background(vehicles.values())
-            if not all(isinstance(e, DriverError) for e in errors):
-                raise next(e for e in errors if not isinstance(e, DriverError))
-            raise DriverError("; ".join(str(e) for e in errors))
+            raise error
         self._vehicles = vehicles
 
     async def close(self) -> None:
@@ -181,58 +173,7 @@ class CrazyflieFleet(FleetDriver):
         self._closed = True
         vehicles, self._vehicles = list(self._vehicles.values()), {}
         if vehicles:
-            await asyncio.to_thread(_close_all, vehicles)
-
-    # --- commands (non-blocking) ----------------------------------------------------------
-
-    def reset_estimators(self) -> None:
-        for vehicle in self._vehicles.values():
-            vehicle.reset_estimator()
-
-    def arm(self) -> None:
-        for vehicle in self._vehicles.values():
-            vehicle.arm()
-
-    def disarm(self) -> None:
-        for vehicle in self._vehicles.values():
-            vehicle.disarm()
-
-    def takeoff(self, height_m: float, duration_s: float) -> None:
-        for vehicle in self._vehicles.values():
-            vehicle.takeoff(height_m, duration_s)
-
-    def land(self, duration_s: float) -> None:
-        for vehicle in self._vehicles.values():
-            vehicle.land(duration_s)
-
-    def send_setpoints(self, setpoints: Mapping[str, Setpoint]) -> None:
-        vehicles = self._vehicles
-        for name, setpoint in setpoints.items():
-            vehicle = vehicles.get(name)
-            if vehicle is not None:
-                vehicle.send_setpoint(setpoint)
-
-    def forward_mocap(self, frame: MocapFrame) -> None:
-        """Each vehicle's pose (its body carries the vehicle's name) to its onboard estimator."""
-        poses = frame.poses
-        for name, vehicle in self._vehicles.items():
-            pose = poses.get(name)
-            if pose is not None:
-                vehicle.send_pose(pose)
-
-    def emergency_stop(self) -> None:
-        for vehicle in self._vehicles.values():
-            vehicle.emergency_stop()
-
-    # --- status ---------------------------------------------------------------------------
-
-    def status(self) -> dict[str, VehicleStatus]:
-        """Latest telemetry per vehicle; CLOSED for a fleet not connected or closed."""
-        vehicles = self._vehicles
-        return {
-            name: vehicles[name].status() if name in vehicles else _closed_status()
-            for name in VEHICLES
-        }
+            await asyncio.to_thread(close_all, vehicles, "cf")
 
     def vehicle(self, name: str) -> CrazyflieVehicle:
         """One vehicle's link (for diagnostics and tests)."""
@@ -253,23 +194,6 @@ def _check_specs(specs: Sequence[VehicleSpec]) -> tuple[VehicleSpec, ...]:
     return tuple(specs)
 
 
-def _closed_status() -> VehicleStatus:
-    nan = float("nan")
-    return VehicleStatus(
-        armed=False, flying=False, battery_v=nan, link_quality=0.0, thrust_n=nan,
-        link=LinkState.CLOSED,
-    )  # fmt: skip
-
-
 def _close_in_background(vehicles: Any) -> None:
     vehicles = list(vehicles)
-    threading.Thread(target=_close_all, args=(vehicles,), name="cf-close", daemon=True).start()
-
-
-def _close_all(vehicles: Any) -> None:
-    """Close the vehicles' links in parallel (each close may wait on a slow radio)."""
-    threads = [threading.Thread(target=v.close, name=f"cf-{v.name}-close") for v in vehicles]
-    for thread in threads:
-        thread.start()
-    for thread in threads:
-        thread.join()
+    threading.Thread(target=close_all, args=(vehicles, "cf"), name="cf-close", daemon=True).start()

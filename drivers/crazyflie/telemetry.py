@@ -2,9 +2,8 @@
 
 Nothing here touches cflib or a thread: yaw → quaternion for the full-state setpoint, clamping a
 setpoint into the packet's int16 millimetre range, decoding the supervisor's ``supervisor.info``
-bitfield, converting the controller's thrust command to newtons, the staleness watchdog
-that tells a dead link from a live one by the age of the last telemetry packet, and the test
-that the Kalman filter has settled on the mocap after a reset.
+bitfield, converting the controller's thrust command to newtons, and the test that the Kalman
+filter has settled on the mocap after a reset.
 """
 
 from __future__ import annotations
@@ -12,6 +11,8 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
+
+from drivers.settling import Settling
 
 THRUST_COMMAND_FULL_SCALE = 65535.0
 """The firmware's 16-bit thrust command at which the motors give their maximum thrust."""
@@ -76,47 +77,12 @@ def thrust_newtons(command: float, newtons_per_unit: float) -> float:
     return max(0.0, command) * newtons_per_unit
 
 
-class StalenessWatchdog:
-    """Tells whether packets still arrive: stale once none came for more than ``timeout_s``.
-
-    Args:
-        timeout_s: the longest silence of a live link (s).
-        clock: monotonic time source (s); injectable for tests.
-    """
-
-    def __init__(self, timeout_s: float, clock: Callable[[], float]) -> None:
-        if not timeout_s > 0:
-            raise ValueError(f"timeout must be positive, got {timeout_s}")
-        self.timeout_s = timeout_s
-        self._clock = clock
-        self._last_s: float | None = None
-
-    def arm(self) -> None:
-        """Start watching now, as if a packet had just arrived."""
-        self._last_s = self._clock()
-
-    def feed(self) -> None:
-        """A packet arrived."""
-        self._last_s = self._clock()
-
-    def age_s(self) -> float:
-        """Time since the last packet (s); nan before :meth:`arm`."""
-        last = self._last_s
-        return math.nan if last is None else self._clock() - last
-
-    def stale(self) -> bool:
-        """True once armed and silent for longer than the timeout."""
-        last = self._last_s
-        return last is not None and self._clock() - last > self.timeout_s
-
-
-class EstimatorSettling:
+class EstimatorSettling(Settling):
     """Whether the onboard Kalman filter has settled on the mocap since its last reset.
 
     Settled: the largest of its position variances (``kalman.varPX/Y/Z``) stayed below
-    ``threshold_m2`` for ``samples`` log samples in a row, counting only samples that arrived
-    ``ignore_s`` or more after the reset (earlier ones may predate it). cflib's examples wait
-    the same way (variances steady below 1e-3 m²) before take-off.
+    ``threshold_m2`` for ``samples`` log samples in a row (:class:`drivers.settling.Settling`).
+    cflib's examples wait the same way (variances steady below 1e-3 m²) before take-off.
 
     Args:
         clock: monotonic time source (s).
@@ -132,26 +98,10 @@ class EstimatorSettling:
         samples: int = 5,
         ignore_s: float = 0.15,
     ) -> None:
-        self._clock = clock
+        super().__init__(clock, samples, ignore_s)
         self.threshold_m2 = threshold_m2
-        self.samples = samples
-        self.ignore_s = ignore_s
-        self._reset_s = -math.inf
-        self._below = 0
-
-    def reset(self) -> None:
-        """The filter was (or is about to be) reset: not settled until proven again."""
-        self._reset_s = self._clock()
-        self._below = 0
 
     def feed(self, variances_m2: Sequence[float]) -> None:
         """A log sample of the position variances arrived."""
-        if self._clock() - self._reset_s < self.ignore_s:
-            return
         low = bool(variances_m2) and all(v < self.threshold_m2 for v in variances_m2)
-        self._below = self._below + 1 if low else 0  # (a nan is not below anything)
-
-    @property
-    def settled(self) -> bool:
-        """Enough low-variance samples in a row since the last reset."""
-        return self._below >= self.samples
+        self.feed_result(low)  # (a nan is not below anything)
