@@ -45,6 +45,7 @@ class EmulatedLab:
         self.frames = 0
         self.max_lateness_s = 0.0
         self._silent: set[str] = set()
+        self._spoke_s: dict[str, float] = {}
         self._stop = False
         self._ready = threading.Event()
         self._failure: BaseException | None = None
@@ -73,13 +74,15 @@ class EmulatedLab:
 
     def silence(self, name: str) -> float:
         """Make a quad's emulator deaf and mute with its socket still open (a radio out of
-        range: nothing comes back, not even a refusal); the wall time it happened (s)."""
+        range: nothing comes back, not even a refusal); the wall time it last spoke (s) —
+        its last telemetry may be a frame older than the muting, and the station's silence
+        counts from what it last heard."""
 
         def mute() -> float:
             emulator = self.emulators[name]
             emulator.datagram_received = lambda data, addr: None
             self._silent.add(name)
-            return time.monotonic()
+            return self._spoke_s[name]
 
         return self.call(mute)
 
@@ -104,9 +107,10 @@ class EmulatedLab:
         lab = self.lab
         for index, spec in enumerate(self.mission.fleet.vehicles):
             emulator = self._emulator(spec.name, index)
-            await self.loop.create_datagram_endpoint(
+            transport, _ = await self.loop.create_datagram_endpoint(
                 lambda emulator=emulator: emulator, local_addr=("127.0.0.1", 0)
             )
+            transport.sendto = self._clocked(spec.name, transport.sendto)
             self.emulators[spec.name] = emulator
             self.ports[spec.name] = emulator.address[1]
         self._ready.set()
@@ -122,6 +126,15 @@ class EmulatedLab:
                     emulator.poll(lab.time_s)
         for emulator in self.emulators.values():
             emulator.close()
+
+    def _clocked(self, name: str, sendto: Callable[..., None]) -> Callable[..., None]:
+        """``sendto`` that notes when the quad last spoke (every datagram, replies included)."""
+
+        def send(data: bytes, addr: Any = None) -> None:
+            self._spoke_s[name] = time.monotonic()
+            sendto(data, addr)
+
+        return send
 
     def _emulator(self, name: str, index: int) -> Any:
         from sim.crtp import CrazyflieEmulator

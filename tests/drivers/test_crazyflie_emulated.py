@@ -260,11 +260,11 @@ def test_closing_one_emulator_loses_that_vehicle_only(connected):
 
 def test_a_silent_vehicle_is_lost_by_the_telemetry_watchdog(connected):
     lab, fleet = connected
-    silenced_at = lab.silence("cf2")
+    last_packet_s = lab.silence("cf2")
     assert wait_until(lambda: fleet.status()["cf2"].link is LinkState.LOST, 2.0, 0.001)
-    latency_s = time.monotonic() - silenced_at
+    latency_s = time.monotonic() - last_packet_s
     print(f"silent cf2 LOST after {latency_s * 1e3:.0f} ms ({fleet.vehicle('cf2').lost_reason})")
-    assert 0.2 <= latency_s < 0.5  # 0.3 s after the last packet, which came ≤ 0.1 s before
+    assert 0.4 <= latency_s < 0.5  # 0.4 s of silence, then the next check of the watchdog
     assert "no telemetry" in fleet.vehicle("cf2").lost_reason
     assert fleet.status()["cf1"].link is LinkState.CONNECTED
 

@@ -304,9 +304,9 @@ async def test_the_link_is_lost_half_a_second_after_the_vehicle_falls_silent(
     try:
         station = Station(px4, fleet)
         await station.until(lambda: fleet.status()["cf1"].estimator_ready)
-        silenced = px4.silence("cf1")
+        last_spoke_s = px4.silence("cf1")
         await station.until(lambda: fleet.status()["cf1"].link is LinkState.LOST, 5.0)
-        assert time.monotonic() - silenced >= 0.5
+        assert time.monotonic() - last_spoke_s >= 0.5
         assert fleet.status()["cf2"].link is LinkState.CONNECTED
         assert "no message for more than 0.50 s" in fleet.vehicle("cf1").lost_reason
     finally:

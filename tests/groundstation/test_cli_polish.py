@@ -157,12 +157,12 @@ def test_a_lab_that_never_answered_leaves_no_log(tmp_path: Path) -> None:
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.fixture(scope="module")
-def interrupted_wait(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, str, str]:
-    """hover with the dashboard, Ctrl-C while it waits for Start: exit code, stdout, stderr."""
-    log = tmp_path_factory.mktemp("wait") / "waited.mcap"
+@pytest.mark.slow
+def test_ctrl_c_while_waiting_for_start_exits_without_flying_or_a_table(tmp_path: Path) -> None:
+    """hover with the dashboard, Ctrl-C while it waits for Start (seen on its status line)."""
+    log, port = tmp_path / "waited.mcap", free_port()
     process = subprocess.Popen(
-        [*CATENARY, "fly", "missions/hover.yaml", "--dashboard-port", str(free_port()),
+        [*CATENARY, "fly", "missions/hover.yaml", "--dashboard-port", str(port),
          "--log", str(log)],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
@@ -176,21 +176,17 @@ def interrupted_wait(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, str
         out, err = process.communicate(timeout=60)
     finally:
         process.kill()
-    return process.returncode, "".join(lines) + out, err
-
-
-@pytest.mark.slow
-def test_ctrl_c_before_start_says_nothing_flew_without_a_table(
-    interrupted_wait: tuple[int, str, str],
-) -> None:
-    # Before: exit 130 after the summary table of nothing, ending "mission FAILED".
-    code, out, err = interrupted_wait
-    assert code == 130, out + err
+    out = "".join(lines) + out
+    assert process.returncode == 130, out + err
+    assert "press Start" in out
+    page = rf"http://127\.0\.0\.1:{port}/"
+    assert re.search(rf"dashboard: {page}\?websocket=\S+token=[\w-]{{32,}} ", out), out
     assert out.splitlines()[-1] == (
         "interrupted before take-off: interrupted by the user; nothing flew"
     )
-    assert "mission FAILED" not in out and "phase " not in out
+    assert "taking_off" not in out and "mission FAILED" not in out and "phase " not in out
     assert "Traceback" not in err
+    assert log.exists()
 
 
 def ground_tick(time_s: float, state: State) -> TickReport:

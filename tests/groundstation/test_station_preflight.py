@@ -9,6 +9,7 @@ real-time factor counts from the arming.
 from __future__ import annotations
 
 import asyncio
+import time
 
 import pytest
 
@@ -93,19 +94,29 @@ def test_the_real_time_factor_counts_the_flight_not_the_wait_on_the_ground():
     mission = load_mission(MISSIONS / "hover.yaml").mission
     backend = SimBackend(mission, seed=3, speed=speed)
     station = Station(mission, backend.fleet, backend.mocap, wait_for_start=True)
+    flying_since: list[float] = []  # wall time of the first tick off the ground's wait
 
     def operate(report: TickReport) -> None:
-        if report.state == State.WAITING.value and report.frame.time_s >= start_at_s:
-            station.request_start()
-        elif report.step == 1:  # take-off done: land
+        if report.state == State.WAITING.value:
+            if report.frame.time_s >= start_at_s:
+                station.request_start()
+        elif not flying_since:
+            flying_since.append(time.perf_counter())
+        if report.step == 1:  # take-off done: land
             station.request_stop("seen enough")
 
     station.tick_subscribers.append(operate)
+    started = time.perf_counter()
     try:
         result = asyncio.run(station.run())
     finally:
         backend.close()
+    ended = time.perf_counter()
     assert result.outcome is Outcome.INTERRUPTED
-    # Paced at 1.2x real time; counting the 5 s of wall time waited for the start would bring
-    # the factor under 0.7.
-    assert result.metrics.real_time_factor == pytest.approx(speed, rel=0.1)
+    metrics = result.metrics
+    # The factor is the flight's simulated time over the flight's own wall time (whatever the
+    # machine's load made of the pace), not over the whole run with its wait for Start.
+    flight_wall_s, whole_wall_s = ended - flying_since[0], ended - started
+    assert whole_wall_s > flight_wall_s + 4.0  # waited at least 6 s of lab time at 1.2x
+    assert metrics.real_time_factor == pytest.approx(metrics.duration_s / flight_wall_s, rel=0.1)
+    assert metrics.real_time_factor > 1.5 * metrics.duration_s / whole_wall_s

@@ -34,7 +34,9 @@ from tests.groundstation.dashboard.browser_support import (
 
 pytestmark = pytest.mark.slow
 
-CONNECT_S = 30.0
+PAGE_S = 30.0
+"""The longest a page may take to load or answer (a hang guard, not a speed figure: software
+WebGL beside a CPU hog on two cores answers a click in seconds)."""
 ON_FLOOR_M = 0.05
 
 
@@ -62,7 +64,7 @@ def page(browser: Any) -> Iterator[Any]:
 def _open(page: Any, url: str, text: str) -> None:
     """Load the dashboard and wait until its panel shows ``text``."""
     page.goto(url)
-    page.get_by_text(text).first.wait_for(timeout=CONNECT_S * 1000)
+    page.get_by_text(text).first.wait_for(timeout=PAGE_S * 1000)
     _close_toasts(page)
 
 
@@ -92,7 +94,7 @@ def test_page_loads_offline_shows_its_age_and_the_scene_holds_quads_box_and_cabl
         external = [url for url in page.requests if not url.startswith((origin, "blob:", "data:"))]
         assert external == [], f"the page fetched from outside: {external}"
         # The page is told how far behind the flight it draws, and titled with the mission.
-        page.get_by_text("behind the flight").first.wait_for(timeout=CONNECT_S * 1000)
+        page.get_by_text("behind the flight").first.wait_for(timeout=PAGE_S * 1000)
         page.wait_for_function("document.title === 'hover · live — catenary'")
         # Freeze the picture, then hide one object at a time: each must have been drawn.
         flight.dashboard.close()
@@ -119,12 +121,12 @@ def test_start_button_asks_in_the_page_then_takes_off(page: Any) -> None:
         _open(page, flight.url, "waiting")
         assert max(flight.heights()) < ON_FLOOR_M
         page.get_by_role("button", name="Start").click()
-        page.get_by_text("Start the flight?").wait_for(timeout=10_000)
+        page.get_by_text("Start the flight?").wait_for(timeout=PAGE_S * 1000)
         ticks = flight.ticks
-        wait_until(lambda: flight.ticks > ticks + 60, 10.0, "half a second of ticks")
+        wait_until(lambda: flight.ticks > ticks + 60, PAGE_S, "half a second of ticks")
         assert flight.states == ["waiting"], "Start took off without confirmation"
         page.get_by_role("button", name="Take off").click()
-        wait_until(lambda: min(flight.heights()) > 0.3, 15.0, "both quads to climb")
+        wait_until(lambda: min(flight.heights()) > 0.3, PAGE_S, "both quads to climb")
         assert flight.states[0] == "waiting"
         assert "taking_off" in flight.states
     finally:
@@ -136,12 +138,12 @@ def test_the_page_without_the_token_is_view_only(page: Any) -> None:
     try:
         _open(page, flight.page, "View only")
         page.get_by_role("button", name="Start").click()
-        page.get_by_text("this page has no operator token").first.wait_for(timeout=10_000)
+        page.get_by_text("this page has no operator token").first.wait_for(timeout=PAGE_S * 1000)
         assert page.get_by_text("Start the flight?").count() == 0
         page.mouse.click(400, 450)
         page.keyboard.press("Escape")
         ticks = flight.ticks
-        wait_until(lambda: flight.ticks > ticks + 60, 10.0, "half a second of ticks")
+        wait_until(lambda: flight.ticks > ticks + 60, PAGE_S, "half a second of ticks")
         assert flight.states == ["waiting"] and flight.result is None
     finally:
         flight.close()
@@ -154,9 +156,9 @@ def test_land_button_lands_the_vehicles(page: Any) -> None:
         # than the whole hover flight.
         _open(page, flight.url, "waiting")
         flight.station.request_start()
-        wait_until(lambda: min(flight.heights()) > 0.3, 20.0, "the take-off")
+        wait_until(lambda: min(flight.heights()) > 0.3, PAGE_S, "the take-off")
         page.get_by_role("button", name="Land").click()
-        result = flight.join(30.0)
+        result = flight.join(PAGE_S)
         assert result.outcome is Outcome.INTERRUPTED
         assert "dashboard" in result.reason
         assert max(flight.heights()) < ON_FLOOR_M
@@ -172,10 +174,10 @@ def test_escape_key_is_the_emergency_stop(page: Any) -> None:
         # than the whole hover flight.
         _open(page, flight.url, "waiting")
         flight.station.request_start()
-        wait_until(lambda: min(flight.heights()) > 0.3, 20.0, "the take-off")
+        wait_until(lambda: min(flight.heights()) > 0.3, PAGE_S, "the take-off")
         page.mouse.click(400, 450)  # focus the page, not a widget
         page.keyboard.press("Escape")
-        result = flight.join(30.0)
+        result = flight.join(PAGE_S)
         assert result.outcome is Outcome.ABORTED
         assert "emergency stop" in result.reason
         statuses = flight.backend.fleet.status()
@@ -238,9 +240,9 @@ def test_replay_slider_and_keys_move_the_scene(page: Any, hover_log: Path) -> No
         try:
             _open(page, f"http://127.0.0.1:{port}/", "replay")
             model = dashboard.model
-            wait_until(lambda: len(dashboard.tabs()) == 1, 10.0, "the page's tab")
+            wait_until(lambda: len(dashboard.tabs()) == 1, PAGE_S, "the page's tab")
             (tab,) = dashboard.tabs()
-            wait_until(lambda: tab.shown is not None, 5.0, "the first frame")
+            wait_until(lambda: tab.shown is not None, PAGE_S, "the first frame")
 
             def shown_time() -> float:
                 return tab.shown.time_s  # type: ignore[union-attr]
@@ -255,7 +257,7 @@ def test_replay_slider_and_keys_move_the_scene(page: Any, hover_log: Path) -> No
             page.mouse.click(box["x"] + 0.6 * box["width"], box["y"] + box["height"] / 2)
             wanted = model.start_s + 0.6 * (model.end_s - model.start_s)
             span = model.end_s - model.start_s
-            wait_until(lambda: abs(shown_time() - wanted) < 0.1 * span, 5.0, "the seek")
+            wait_until(lambda: abs(shown_time() - wanted) < 0.1 * span, PAGE_S, "the seek")
             page.wait_for_timeout(300)
             shown = tab.shown
             assert (
@@ -272,17 +274,17 @@ def test_replay_slider_and_keys_move_the_scene(page: Any, hover_log: Path) -> No
             at = shown_time()
             camera = _camera(server)
             _hold(page, "ArrowRight")
-            wait_until(lambda: abs(shown_time() - (at + 0.1)) < 0.011, 5.0, "a step forward")
+            wait_until(lambda: abs(shown_time() - (at + 0.1)) < 0.011, PAGE_S, "a step forward")
             _hold(page, "ArrowLeft")
-            wait_until(lambda: abs(shown_time() - at) < 0.011, 5.0, "a step back")
+            wait_until(lambda: abs(shown_time() - at) < 0.011, PAGE_S, "a step back")
             assert _camera(server) == pytest.approx(camera), "an arrow key moved the camera"
             _hold(page, "KeyD")  # viser's own camera key: the check above can see a move
-            wait_until(lambda: _camera(server) != pytest.approx(camera), 10.0, "a camera move")
+            wait_until(lambda: _camera(server) != pytest.approx(camera), PAGE_S, "a camera move")
             page.keyboard.press("Space")
-            wait_until(lambda: tab.playing, 5.0, "play")
+            wait_until(lambda: tab.playing, PAGE_S, "play")
             page.wait_for_timeout(1500)
             page.keyboard.press("Space")
-            wait_until(lambda: not tab.playing, 5.0, "pause")
+            wait_until(lambda: not tab.playing, PAGE_S, "pause")
             page.wait_for_timeout(200)
             assert 0.8 < shown_time() - at < 4.0
             # Nothing in a replay commands vehicles.

@@ -7,7 +7,6 @@ import signal
 import socket
 import subprocess
 import sys
-import time
 import urllib.request
 from pathlib import Path
 
@@ -110,38 +109,6 @@ def test_any_address_is_served_only_with_a_warning() -> None:
     )
     assert result.returncode == 0, result.stderr
     assert "anyone" in result.stderr and "command the vehicles" in result.stderr
-
-
-def test_interactive_fly_waits_for_start_and_ctrl_c_exits_without_flying(tmp_path: Path) -> None:
-    port = free_port()
-    log = tmp_path / "waited.mcap"
-    process = subprocess.Popen(
-        [
-            *CATENARY,
-            "fly",
-            "missions/hover.yaml",
-            "--dashboard-port",
-            str(port),
-            "--log",
-            str(log),
-        ],
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        wait_until(lambda: _serves(port), 30.0, "the dashboard")
-        time.sleep(1.0)
-        process.send_signal(signal.SIGINT)
-        out, err = process.communicate(timeout=30)
-    finally:
-        process.kill()
-    assert process.returncode == 130, err
-    assert "press Start" in out
-    _token_in(out, port)
-    assert "taking_off" not in out  # it never took off
-    assert log.exists()
 
 
 def test_replay_serves_a_log_until_ctrl_c(tmp_path: Path) -> None:
