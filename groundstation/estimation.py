@@ -51,36 +51,56 @@ def _fit_derivatives(times: np.ndarray, values: np.ndarray, degree: int) -> np.n
 
 
 class BodyTracker:
-    """Smoothed position, velocity and acceleration of one rigid body from its mocap poses."""
+    """Smoothed position, velocity and acceleration of one rigid body from its mocap poses.
+
+    The last ``acceleration_window_s`` of samples live in preallocated arrays (a window that
+    slides along them and is moved back to the front when it reaches the end), so a tick
+    fits views of them instead of building arrays anew.
+    """
 
     def __init__(self, velocity_window_s: float = 0.05, acceleration_window_s: float = 0.25):
         self._velocity_window_s = velocity_window_s
         self._acceleration_window_s = acceleration_window_s
-        self._times: deque[float] = deque()
-        self._points: deque[tuple[float, float, float]] = deque()
+        self._times = np.empty(64)
+        self._points = np.empty((64, 3))
+        self._start = self._end = 0
         self.pose: Pose | None = None
         self.last_seen_s: float | None = None
         self.velocity = _ZERO
         self.acceleration = _ZERO
 
     def update(self, time_s: float, pose: Pose) -> None:
-        """Take a new pose captured at ``time_s``."""
+        """Take a new pose captured at ``time_s`` (capture times increase)."""
         self.pose = pose
         self.last_seen_s = time_s
-        times, points = self._times, self._points
-        times.append(time_s)
-        points.append(tuple(pose.position))
-        while times[0] < time_s - self._acceleration_window_s:
-            times.popleft()
-            points.popleft()
-        all_times = np.array(times)
-        all_points = np.array(points)
-        recent = int(np.searchsorted(all_times, time_s - self._velocity_window_s))
-        if len(all_times) - recent >= 2:
-            fit = _fit_derivatives(all_times[recent:], all_points[recent:], 1)
+        if self._end == len(self._times):
+            self._make_room()
+        end = self._end
+        self._times[end] = time_s
+        self._points[end] = pose.position
+        self._end = end = end + 1
+        times = self._times[self._start : end]
+        self._start += int(times.searchsorted(time_s - self._acceleration_window_s))
+        times = self._times[self._start : end]
+        points = self._points[self._start : end]
+        recent = int(times.searchsorted(time_s - self._velocity_window_s))
+        if len(times) - recent >= 2:
+            fit = _fit_derivatives(times[recent:], points[recent:], 1)
             self.velocity = vector(fit[1])
-        if len(all_times) >= 5:
-            self.acceleration = vector(_fit_derivatives(all_times, all_points, 2)[2])
+        if len(times) >= 5:
+            self.acceleration = vector(_fit_derivatives(times, points, 2)[2])
+
+    def _make_room(self) -> None:
+        """Move the window to the front of its arrays, doubling them when it fills half."""
+        start, end = self._start, self._end
+        count = end - start
+        if 2 * count > len(self._times):
+            times, points = np.empty(2 * len(self._times)), np.empty((2 * len(self._times), 3))
+        else:
+            times, points = self._times, self._points
+        times[:count] = self._times[start:end]
+        points[:count] = self._points[start:end]
+        self._times, self._points, self._start, self._end = times, points, 0, count
 
     def age_s(self, now_s: float) -> float:
         """Time since the body was last seen (inf if never)."""

@@ -36,12 +36,12 @@ class Pose:
     @property
     def yaw_rad(self) -> float:
         """Heading of the body's x axis about world z (rad)."""
-        x, y, z, w = self.quaternion_xyzw
+        x, y, z, w = self.quaternion_xyzw.tolist()  # floats: numpy scalars are 5× slower here
         return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
     def rotation(self) -> np.ndarray:
         """The 3×3 rotation matrix body → world."""
-        x, y, z, w = self.quaternion_xyzw
+        x, y, z, w = self.quaternion_xyzw.tolist()
         return np.array(
             [
                 [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],

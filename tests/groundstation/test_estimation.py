@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numpy as np
 import pytest
@@ -15,6 +16,7 @@ from groundstation.estimation import (
     Estimator,
     SteadyTilt,
     TensionEstimator,
+    _fit_derivatives,
 )
 from groundstation.state_machine import tip_since
 from groundstation.types import Pose, vector
@@ -46,6 +48,44 @@ def test_tracker_copes_with_dropped_frames() -> None:
         tracker.update(t, pose((0.2 * t, 0.0, 0.0)))
     assert tracker.velocity == pytest.approx([0.2, 0, 0], abs=1e-6)
     assert tracker.age_s(1.5) == pytest.approx(1.5 - 117 / RATE)
+
+
+class DequeTracker:
+    """The tracker as it was before its samples moved into preallocated arrays: deques made
+    into arrays every tick. The reference the fast one must equal, bit for bit."""
+
+    def __init__(self) -> None:
+        self.times: deque[float] = deque()
+        self.points: deque[tuple[float, float, float]] = deque()
+        self.velocity = self.acceleration = np.zeros(3)
+
+    def update(self, time_s: float, position: np.ndarray) -> None:
+        self.times.append(time_s)
+        self.points.append(tuple(position))
+        while self.times[0] < time_s - 0.25:
+            self.times.popleft()
+            self.points.popleft()
+        times, points = np.array(self.times), np.array(self.points)
+        recent = int(np.searchsorted(times, time_s - 0.05))
+        if len(times) - recent >= 2:
+            self.velocity = _fit_derivatives(times[recent:], points[recent:], 1)[1]
+        if len(times) >= 5:
+            self.acceleration = _fit_derivatives(times, points, 2)[2]
+
+
+@pytest.mark.parametrize("rate_hz", [100.0, 120.0, 360.0, 1000.0])
+def test_tracker_equals_the_deque_tracker_through_dropouts_and_gaps(rate_hz: float) -> None:
+    rng = np.random.default_rng(int(rate_hz))
+    fast, reference = BodyTracker(), DequeTracker()
+    t = 0.0
+    for k in range(3000):
+        # mostly every frame; a dropped frame now and then, a long gap (lost body) twice
+        t += (1 if rng.random() > 0.05 else 2) / rate_hz + (0.4 if k in (900, 2100) else 0.0)
+        position = np.array([math.sin(t), 0.3 * t, 1.0]) + rng.normal(0.0, 0.001, 3)
+        fast.update(t, Pose(vector(position), vector((0.0, 0.0, 0.0, 1.0), 4)))
+        reference.update(t, position)
+        assert np.array_equal(fast.velocity, reference.velocity), k
+        assert np.array_equal(fast.acceleration, reference.acceleration), k
 
 
 def test_box_yaw_is_continuous_and_survives_a_roll() -> None:
