@@ -22,6 +22,7 @@ from groundstation.output import EXIT_BROKEN_PIPE
 from groundstation.state_machine import State
 from groundstation.station import TickReport
 from groundstation.types import MocapFrame, Pose
+from tests.flown import flown_log
 from tests.groundstation.cli_support import _signal_handlers_back, run  # noqa: F401
 from tests.groundstation.dashboard.browser_support import free_port
 
@@ -99,14 +100,8 @@ def test_check_into_a_reader_gone_is_a_quiet_exit() -> None:
 @pytest.fixture(scope="module")
 def quiet_flight(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
     """hover flown --quiet --headless --speed max: its log and stdout."""
-    log = tmp_path_factory.mktemp("quiet") / "hover.mcap"
-    result = subprocess.run(
-        [*CATENARY, "fly", "missions/hover.yaml", "--headless", "--quiet", "--speed", "max",
-         "--log", str(log)],
-        cwd=ROOT, capture_output=True, text=True, timeout=180,
-    )  # fmt: skip
-    assert result.returncode == 0, result.stdout + result.stderr
-    return log, result.stdout
+    flown = flown_log("hover", tmp_path_factory)
+    return flown.path, flown.stdout
 
 
 @pytest.mark.slow

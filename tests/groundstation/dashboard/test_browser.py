@@ -7,8 +7,6 @@ Replay: a recorded flight served by the replay dashboard; the test moves the tim
 
 from __future__ import annotations
 
-import subprocess
-import sys
 import threading
 from collections.abc import Iterator
 from pathlib import Path
@@ -21,9 +19,9 @@ from groundstation.dashboard.replay import ReplayDashboard, ReplayModel
 from groundstation.dashboard.server import start_server, stop_server
 from groundstation.logs.reader import FlightLog
 from groundstation.station import Outcome
+from tests.flown import flown_log
 from tests.groundstation.dashboard.browser_support import (
     CHROMIUM_FLAGS,
-    MISSIONS,
     VIEWPORT,
     LiveFlight,
     changed_pixels,
@@ -68,10 +66,18 @@ def _open(page: Any, url: str, text: str) -> None:
     _close_toasts(page)
 
 
+def _press(button: Any) -> None:
+    """Click a visible button with the mouse at its centre. Not Playwright's checked click:
+    its "stable" test watches the element over animation frames, which a page drawing one or
+    two frames a second in software WebGL takes ~10 s to pass even though nothing moves."""
+    button.wait_for(state="visible", timeout=PAGE_S * 1000)
+    button.click(force=True)
+
+
 def _close_toasts(page: Any) -> None:
     """Close Chromium's 'software WebGL' notice so it does not cover the scene."""
     for button in page.locator(".mantine-Notification-closeButton").all():
-        button.click()
+        _press(button)
     page.wait_for_timeout(300)
 
 
@@ -120,12 +126,12 @@ def test_start_button_asks_in_the_page_then_takes_off(page: Any) -> None:
     try:
         _open(page, flight.url, "waiting")
         assert max(flight.heights()) < ON_FLOOR_M
-        page.get_by_role("button", name="Start").click()
+        _press(page.get_by_role("button", name="Start"))
         page.get_by_text("Start the flight?").wait_for(timeout=PAGE_S * 1000)
         ticks = flight.ticks
         wait_until(lambda: flight.ticks > ticks + 60, PAGE_S, "half a second of ticks")
         assert flight.states == ["waiting"], "Start took off without confirmation"
-        page.get_by_role("button", name="Take off").click()
+        _press(page.get_by_role("button", name="Take off"))
         wait_until(lambda: min(flight.heights()) > 0.3, PAGE_S, "both quads to climb")
         assert flight.states[0] == "waiting"
         assert "taking_off" in flight.states
@@ -137,7 +143,7 @@ def test_the_page_without_the_token_is_view_only(page: Any) -> None:
     flight = LiveFlight("hover", wait_for_start=True)
     try:
         _open(page, flight.page, "View only")
-        page.get_by_role("button", name="Start").click()
+        _press(page.get_by_role("button", name="Start"))
         page.get_by_text("this page has no operator token").first.wait_for(timeout=PAGE_S * 1000)
         assert page.get_by_text("Start the flight?").count() == 0
         page.mouse.click(400, 450)
@@ -157,7 +163,7 @@ def test_land_button_lands_the_vehicles(page: Any) -> None:
         _open(page, flight.url, "waiting")
         flight.station.request_start()
         wait_until(lambda: min(flight.heights()) > 0.3, PAGE_S, "the take-off")
-        page.get_by_role("button", name="Land").click()
+        _press(page.get_by_role("button", name="Land"))
         result = flight.join(PAGE_S)
         assert result.outcome is Outcome.INTERRUPTED
         assert "dashboard" in result.reason
@@ -206,28 +212,8 @@ def _hold(page: Any, key: str) -> None:
 
 @pytest.fixture(scope="module")
 def hover_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    path = tmp_path_factory.mktemp("replay") / "hover.mcap"
     # In a process of its own: Playwright's sync API keeps an event loop in this thread.
-    flown = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "groundstation.cli",
-            "fly",
-            str(MISSIONS / "hover.yaml"),
-            "--headless",
-            "--speed",
-            "max",
-            "--quiet",
-            "--log",
-            str(path),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert flown.returncode == 0, flown.stderr
-    return path
+    return flown_log("hover", tmp_path_factory).path
 
 
 def test_replay_slider_and_keys_move_the_scene(page: Any, hover_log: Path) -> None:

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -31,6 +29,7 @@ from groundstation.dashboard.replay import (
     frame_of_messages,
 )
 from groundstation.logs.reader import FlightLog, LoggedMessage
+from tests.flown import flown_log
 
 ROOT = Path(__file__).resolve().parents[3]
 MISSION = ROOT / "missions" / "drag_semicircle.yaml"
@@ -46,14 +45,7 @@ slow = pytest.mark.slow
 @pytest.fixture(scope="module")
 def flown(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The semicircle drag, flown once headless at maximum speed with its log."""
-    path = tmp_path_factory.mktemp("replay") / "drag.mcap"
-    command = [sys.executable, "-m", "groundstation.cli", "fly", str(MISSION), "--headless"]
-    command += ["--speed", "max", "--quiet", "--log", str(path)]
-    result = subprocess.run(
-        command, cwd=ROOT, capture_output=True, text=True, timeout=600, check=False
-    )
-    assert result.returncode == 0, result.stdout + result.stderr
-    return path
+    return flown_log("drag_semicircle", tmp_path_factory).path
 
 
 @pytest.fixture(scope="module")
