@@ -1,18 +1,28 @@
-"""Real-time factor of the simulated lab, headless, with the time split physics / Python.
+"""Real-time factor of whole missions and of the simulated lab alone, with the time split.
 
-The full scene of a shipped mission: two quads with their onboard firmware at 500 Hz, the
-cable, the box, mocap at 120 Hz with noise, and full-state setpoints streamed every frame as
-the station does. Two phases are timed separately: hovering with the cable hanging free
-(most of a mission), and lifting off with the cable lying on the floor (its contacts with an
-articulated chain are what PyBullet finds expensive).
+Whole missions: each shipped mission flown as ``catenary fly MISSION --headless --speed max``
+does (the station, the simulated lab, the progress printer, the flight log on or off), in
+this process so that its wall time can be split: physics (PyBullet's ``stepSimulation``),
+the station's ticks (their compute time), the log (the difference the log makes), and the
+rest (the lab's Python: onboard firmware, mocap, drivers; the loop). Beside it, the whole
+command as a user runs it, start to end (imports and world building included).
 
-Run: python bench/sim_speed.py [--runs N] [--seconds S]. Prints a table; not a test.
+The lab alone: two quads with their onboard firmware at 500 Hz, the cable, the box, mocap at
+120 Hz with noise, and full-state setpoints streamed every frame as the station does; hovering
+with the cable hanging free, and lifting off with the cable lying on the floor.
+
+Run: python bench/sim_speed.py [--runs N] [--seconds S] [--missions a,b]. Prints tables;
+not a test.
 """
 
 from __future__ import annotations
 
 import argparse
+import asyncio
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -20,11 +30,16 @@ import numpy as np
 import pybullet
 
 import sim.lab
+from drivers.sim import SimBackend
+from groundstation.flight import FlightRecorder, ProgressPrinter, open_log
 from groundstation.mission import load_mission
+from groundstation.station import Station, TickReport
 from sim.lab import SimLab
 from sim.onboard import FullState
 
-MISSION = Path(__file__).resolve().parent.parent / "missions" / "drag_semicircle.yaml"
+ROOT = Path(__file__).resolve().parent.parent
+MISSION = ROOT / "missions" / "drag_semicircle.yaml"
+MISSIONS = ("hover", "drag_semicircle", "roll", "drag_then_roll")
 
 
 class PhysicsTimer:
@@ -80,12 +95,98 @@ def measure(phase: str, seconds: float) -> tuple[float, float, float]:
     )
 
 
+def fly_mission(name: str, log: bool) -> dict[str, float]:
+    """One mission flown at full speed in this process: its flight time and wall time split."""
+    path = ROOT / "missions" / f"{name}.yaml"
+    mission = load_mission(path).mission
+    backend = SimBackend(mission, seed=0, speed=None)
+    station = Station(mission, backend.fleet, backend.mocap)
+    printer = ProgressPrinter(len(station.plan), quiet=True)
+    station.transition_subscribers.append(printer.transition)
+    station.tick_subscribers.append(printer.tick)
+    compute_ms = [0.0]
+
+    def add_compute(report: TickReport) -> None:
+        compute_ms[0] += report.compute_ms
+
+    station.tick_subscribers.append(add_compute)
+    with tempfile.TemporaryDirectory() as folder:
+        recorder = None
+        if log:
+            sink = open_log(Path(folder) / "flight.mcap", mission, station.plan, path)
+            recorder = FlightRecorder(sink, station)
+        timer = PhysicsTimer()
+        sim.lab.pybullet.stepSimulation = timer  # type: ignore[attr-defined]
+        try:
+            start = time.perf_counter()
+            result = asyncio.run(station.run())
+            if recorder is not None:
+                recorder.sink.close(result.metrics)  # the log is finished before the end
+            wall = time.perf_counter() - start
+        finally:
+            sim.lab.pybullet.stepSimulation = timer._step  # type: ignore[attr-defined]
+            backend.close()
+    return {
+        "flight_s": result.metrics.duration_s,
+        "wall_s": wall,
+        "physics_s": timer.seconds,
+        "tick_s": compute_ms[0] / 1e3,
+    }
+
+
+def whole_command_s(name: str) -> float:
+    """Wall time of `catenary fly MISSION --headless --speed max --quiet`, start to end."""
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory() as folder:
+        subprocess.run(
+            [sys.executable, "-m", "groundstation.cli", "fly", f"missions/{name}.yaml",
+             "--headless", "--speed", "max", "--quiet", "--log", f"{folder}/flight.mcap"],
+            cwd=ROOT, check=True, capture_output=True,
+        )  # fmt: skip
+    return time.perf_counter() - start
+
+
+def missions_table(names: list[str], runs: int) -> None:
+    """Whole missions, log off and on: real-time factor and where the wall time went."""
+    print(
+        f"{'mission':<16} {'flight s':>8} {'× no log':>8} {'× log':>6} {'physics':>8} "
+        f"{'ticks':>6} {'log':>5} {'rest':>5} {'command s':>10}"
+    )
+    for name in names:
+        off = [fly_mission(name, log=False) for _ in range(runs)]
+        on = [fly_mission(name, log=True) for _ in range(runs)]
+        command = statistics.median(whole_command_s(name) for _ in range(runs))
+
+        def median(runs: list[dict[str, float]], key: str) -> float:
+            return statistics.median(run[key] for run in runs)
+
+        flight = median(on, "flight_s")
+        wall_off, wall_on = median(off, "wall_s"), median(on, "wall_s")
+        physics, ticks = median(on, "physics_s"), median(on, "tick_s")
+        logging = max(0.0, wall_on - wall_off)
+        rest = wall_on - physics - ticks - logging
+        shares = [100.0 * part / wall_on for part in (physics, ticks, logging, rest)]
+        split = " ".join(
+            f"{share:>{width}.0f}%" for share, width in zip(shares, (7, 5, 4, 4), strict=True)
+        )
+        print(
+            f"{name:<16} {flight:>8.1f} {flight / wall_off:>8.1f} {flight / wall_on:>6.1f} "
+            f"{split} {command:>10.1f}"
+        )
+    print(
+        f"(median of {runs} runs; shares of the wall time with the log on; 'command s' is "
+        "`catenary fly MISSION --headless --speed max --quiet` start to end, log on)\n"
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--runs", type=int, default=5)
+    parser.add_argument("--runs", type=int, default=3)
     parser.add_argument("--seconds", type=float, default=5.0)
+    parser.add_argument("--missions", default=",".join(MISSIONS))
     args = parser.parse_args()
-    print(f"{'phase':<34} {'real-time ×':>11} {'physics µs/step':>16} {'python µs/step':>15}")
+    missions_table([name for name in args.missions.split(",") if name], args.runs)
+    print(f"{'lab alone':<34} {'real-time ×':>11} {'physics µs/step':>16} {'python µs/step':>15}")
     for phase, label, seconds in (
         ("hover", "flying, cable hanging free", args.seconds),
         ("liftoff", "lift-off, cable on the floor", 1.0),
