@@ -26,8 +26,6 @@ from groundstation.station import Station, TickReport
 from tests.groundstation.kinematic_lab import KinematicFleet, KinematicMocap
 
 HOVER = Path(__file__).resolve().parents[2] / "missions" / "hover.yaml"
-FLUSH_WAIT_S = 1.05
-"""A little more than the log writer's flush period (s): its chunk in progress is written."""
 
 
 class _MallInfo2(ctypes.Structure):
@@ -77,10 +75,10 @@ def main(hold_s: float, log_path: str) -> None:
     def sample(report: TickReport) -> None:
         if report.frame.time_s >= 60.0 * next_minute[0]:
             # The station outpaces the log threads here (no real-time pacing): let them catch
-            # up, and the writer flush its chunk, so the sample holds no backlog.
+            # up, so the sample holds no backlog. (The writer's chunk in progress, up to a
+            # second of messages, is not waited for: ~0.1 MB that does not grow.)
             while sink.pending:
                 time.sleep(0.01)
-            time.sleep(FLUSH_WAIT_S)
             gc.collect()
             line = {"minute": next_minute[0], "heap_bytes": heap_in_use_bytes()}
             print(json.dumps(line), flush=True)
