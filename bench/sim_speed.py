@@ -162,9 +162,11 @@ def missions_table(names: list[str], runs: int) -> None:
 
         flight = median(on, "flight_s")
         wall_off, wall_on = median(off, "wall_s"), median(on, "wall_s")
-        physics, ticks = median(on, "physics_s"), median(on, "tick_s")
-        logging = max(0.0, wall_on - wall_off)
-        rest = wall_on - physics - ticks - logging
+        # Physics and ticks from the flights without the log: with it, the log's threads take
+        # the GIL in the middle of ticks, and that wait is the log's cost, not the tick's.
+        physics, ticks = median(off, "physics_s"), median(off, "tick_s")
+        logging = wall_on - wall_off
+        rest = wall_off - physics - ticks
         shares = [100.0 * part / wall_on for part in (physics, ticks, logging, rest)]
         split = " ".join(
             f"{share:>{width}.0f}%" for share, width in zip(shares, (7, 5, 4, 4), strict=True)
@@ -174,7 +176,8 @@ def missions_table(names: list[str], runs: int) -> None:
             f"{split} {command:>10.1f}"
         )
     print(
-        f"(median of {runs} runs; shares of the wall time with the log on; 'command s' is "
+        f"(median of {runs} runs; shares of the wall time with the log on — physics, ticks and "
+        "rest as flown without it, log the time it adds; 'command s' is "
         "`catenary fly MISSION --headless --speed max --quiet` start to end, log on)\n"
     )
 
