@@ -8,6 +8,7 @@ Replay: a recorded flight served by the replay dashboard; the test moves the tim
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -81,6 +82,19 @@ def _close_toasts(page: Any) -> None:
     page.wait_for_timeout(300)
 
 
+def _settled_shot(page: Any) -> bytes:
+    """The 3D view once it stops changing: a page drawing a frame or two a second on a loaded
+    machine is still applying updates sent before the dashboard stopped."""
+    deadline = time.monotonic() + PAGE_S
+    shot = _scene_shot(page)
+    while True:
+        again = _scene_shot(page)
+        if changed_pixels(shot, again) < 20:
+            return again
+        assert time.monotonic() < deadline, "the frozen scene still moves"
+        shot = again
+
+
 def _scene_shot(page: Any) -> bytes:
     """A screenshot of the 3D view only (left of the control panel)."""
     page.wait_for_timeout(700)  # let the client apply and draw the last updates
@@ -105,8 +119,7 @@ def test_page_loads_offline_shows_its_age_and_the_scene_holds_quads_box_and_cabl
         # Freeze the picture, then hide one object at a time: each must have been drawn.
         flight.dashboard.close()
         scene = flight.dashboard.scene
-        baseline = _scene_shot(page)
-        assert changed_pixels(baseline, _scene_shot(page)) < 20, "the frozen scene still moves"
+        baseline = _settled_shot(page)
         for name, handle in (
             ("cf1", scene.quads["cf1"]),
             ("cf2", scene.quads["cf2"]),
