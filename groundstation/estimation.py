@@ -80,9 +80,9 @@ class BodyTracker:
         self._points[end] = pose.position
         self._end = end = end + 1
         times = self._times[self._start : end]
-        self._start += int(times.searchsorted(time_s - self._acceleration_window_s))
-        times = self._times[self._start : end]
-        points = self._points[self._start : end]
+        stale = int(times.searchsorted(time_s - self._acceleration_window_s))
+        self._start += stale
+        times, points = times[stale:], self._points[self._start : end]
         recent = int(times.searchsorted(time_s - self._velocity_window_s))
         if len(times) - recent >= 2:
             fit = _fit_derivatives(times[recent:], points[recent:], 1)
