@@ -14,6 +14,7 @@ import tracemalloc
 from pathlib import Path
 from typing import Any
 
+import mcap
 import pytest
 from mcap.reader import make_reader
 
@@ -197,20 +198,30 @@ def test_the_part_file_is_never_more_than_about_a_second_behind(tmp_path: Path) 
     assert report.tail_error is not None  # it was a torn copy, not a finished file
 
 
+_TRACE_FRAMES = 3
+"""Deep enough to see mcap's frames under the index's append and its records' __init__."""
+_MCAP_CODE = str(Path(mcap.__file__).parent / "*")
+
+
 def _kept_and_chunks(path: Path, ticks: int) -> tuple[int, int]:
-    """Bytes the writer still holds once closed, and the chunks it wrote, for ``ticks`` ticks
-    of the station's 18 channels in chunks of 4 kB."""
+    """Bytes the MCAP writer still holds once closed, and the chunks it wrote, for ``ticks``
+    ticks of the station's 18 channels in chunks of 2 kB.
+
+    Only memory allocated under mcap's code counts (the packed index is appended to from
+    there): the queue's message tuples end in the interpreter's free lists, whose fill
+    depends on how far the writer thread fell behind — up to ~130 kB either way on a busy
+    machine, 40 bytes a chunk of noise in the difference below."""
     topics = {f"/t{i}": "s" for i in range(18)}
-    tracemalloc.start()
+    tracemalloc.start(_TRACE_FRAMES)
     try:
-        before = tracemalloc.get_traced_memory()[0]
+        before = tracemalloc.take_snapshot()
         writer = FlightLogWriter(
             str(path),
             schemas={"s": {"type": "object"}},
             topics=topics,
             metadata={},
             attachments=[],
-            chunk_size=4000,
+            chunk_size=2000,
         )
         for k in range(ticks):
             for topic in topics:
@@ -219,9 +230,16 @@ def _kept_and_chunks(path: Path, ticks: int) -> tuple[int, int]:
                 while not writer.submit(topic, T0_NS + k * 8_000_000, {"tick": k, "x": k / 7}):
                     time.sleep(0.001)
         writer.close()
-        kept = tracemalloc.get_traced_memory()[0] - before
+        after = tracemalloc.take_snapshot()
     finally:
         tracemalloc.stop()
+    under_mcap = [tracemalloc.Filter(True, _MCAP_CODE, all_frames=True)]
+    kept = sum(
+        stat.size_diff
+        for stat in after.filter_traces(under_mcap).compare_to(
+            before.filter_traces(under_mcap), "filename"
+        )
+    )
     with path.open("rb") as file:
         reader = make_reader(file)
         chunks = len(reader.get_summary().chunk_indexes)  # type: ignore[union-attr]
@@ -232,11 +250,11 @@ def _kept_and_chunks(path: Path, ticks: int) -> tuple[int, int]:
 def test_memory_kept_per_chunk_is_small(tmp_path: Path) -> None:
     """What the writer keeps until the file is finished grows by its index entry a chunk,
     packed: 64 bytes. Message indexes, one per channel per chunk, made it 1.6 kB (~100 kB a
-    minute of flight at a chunk a second), mcap's own entries 0.4 kB. Measured as the growth
-    between a flight and one twice as long, so what any flight holds once (interpreter free
-    lists, channels) does not count."""
-    short = _kept_and_chunks(tmp_path / "short.mcap", 1500)
-    long = _kept_and_chunks(tmp_path / "long.mcap", 3000)
+    minute of flight at a chunk a second), mcap's own entries 0.26 kB. Measured as the growth
+    between a flight and one twice as long, so what any flight holds once (channels, the
+    chunk in progress) does not count."""
+    short = _kept_and_chunks(tmp_path / "short.mcap", 750)
+    long = _kept_and_chunks(tmp_path / "long.mcap", 1500)
     chunks = long[1] - short[1]
     assert chunks > 300
     per_chunk = (long[0] - short[0]) / chunks
