@@ -229,7 +229,7 @@ def fly(args: argparse.Namespace) -> int:
         if recorder is not None:
             sink = recorder.sink
             stats = sink.close(result.metrics)
-            lost = stats.dropped + stats.rejected + sink.dropped
+            lost = stats.dropped + stats.rejected + sink.failed
             say(f"log: {stats.path} ({stats.messages} messages, {lost} dropped)")
         code = _report(result, args.metrics)
         if dashboard is not None:
@@ -299,9 +299,9 @@ def open_log(
     """A flight log at ``path`` with the mission, version and command line stored in it."""
     from groundstation import __version__
     from groundstation.logs.messages import TelemetryEncoder
+    from groundstation.logs.pipe import LogPipe
     from groundstation.logs.schemas import SCHEMAS, TOPICS
     from groundstation.logs.sink import LogSink
-    from groundstation.logs.writer import FlightLogWriter
 
     path.parent.mkdir(parents=True, exist_ok=True)
     flight = {
@@ -309,14 +309,14 @@ def open_log(
         "command_line": " ".join(sys.argv),
         "mission": mission.name,
     }
-    writer = FlightLogWriter(
-        str(path),
+    pipe = LogPipe(
+        path,
         schemas=SCHEMAS,
         topics=TOPICS,
         metadata={"flight": flight},
         attachments=[("mission.yaml", "text/yaml", mission_file.read_bytes())],
     )
-    return LogSink(writer, TelemetryEncoder(mission, plan))
+    return LogSink(pipe, TelemetryEncoder(mission, plan))
 
 
 class LabError(Exception):

@@ -15,7 +15,9 @@ program ends without calling ``close`` (an exception in the flight loop), the th
 that the main thread has finished and closes the file itself.
 
 The thread is not a daemon: the interpreter waits for it, so the file is finished before the
-process exits.
+process exits. The station's flight log runs this writer in a process of its own
+(:mod:`groundstation.logs.pipe`), which submits messages already decoded
+and checked by :func:`check_log_time` and :func:`encode_json`.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import msgspec
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, IndexType, Writer
@@ -42,8 +44,8 @@ _LOG = logging.getLogger(__name__)
 _IDLE_S = 0.002
 """How long the thread sleeps when there is nothing to write (s)."""
 
-_Item = tuple[str, int, Mapping[str, Any]]
-"""A submitted message: topic, log time (ns), JSON object."""
+_Item = tuple[str, int, "Mapping[str, Any] | bytes"]
+"""A submitted message: topic, log time (ns), JSON object or its encoding."""
 
 _NOTHING = object()
 """Stands for an empty poll, so the flush timer is checked then too."""
@@ -67,6 +69,48 @@ our schemas allow no null, so a null value in the output can only be a NaN or an
 
 _UNENCODABLE = (TypeError, msgspec.EncodeError, RecursionError)
 """What encoding raises for non-JSON types and reference cycles."""
+
+
+class UnwritableError(ValueError):
+    """A message that cannot be written; the reason in words."""
+
+
+def check_log_time(log_time_ns: int) -> None:
+    """Raises :class:`UnwritableError` unless ``log_time_ns`` is an integer MCAP can hold."""
+    if type(log_time_ns) is not int or not 0 <= log_time_ns <= _MAX_TIME_NS:
+        raise UnwritableError(f"log time {log_time_ns!r} is not an integer in [0, 2**64) ns")
+
+
+def encode_json(message: object) -> bytes:
+    """``message`` as compact JSON.
+
+    Raises:
+        UnwritableError: it is not JSON-encodable (NaN, infinity, non-JSON types, cycles).
+    """
+    try:
+        data = _ENCODE(message)
+    except _UNENCODABLE as exc:
+        raise UnwritableError(f"not JSON-encodable ({exc})") from None
+    if b":null" in data or b",null" in data or b"[null" in data:
+        raise UnwritableError("not JSON-encodable (NaN or infinity)")
+    return data
+
+
+class Rejections:
+    """Messages that could not be written: counted, and said once per topic."""
+
+    __slots__ = ("_topics", "count")
+
+    def __init__(self) -> None:
+        self.count = 0
+        self._topics: set[str] = set()
+
+    def note(self, topic: str, reason: str) -> None:
+        self.count += 1
+        if topic not in self._topics:
+            self._topics.add(topic)
+            _LOG.warning("flight log: message on %s not written: %s", topic, reason)
+
 
 Attachment = tuple[str, str, bytes]
 """``(name, media type, data)`` of a file stored in the log, e.g. the mission YAML."""
@@ -111,6 +155,8 @@ class FlightLogWriter:
             file (s); a crash loses about this much of the flight.
         chunk_size: uncompressed size at which a chunk is written even before the flush
             period is up (bytes).
+        file: ``path + ".part"`` already created and opened for writing, if the caller made
+            it (the log process is given the station's); the writer closes it.
 
     Raises:
         ValueError: a topic names a schema that is not in ``schemas``.
@@ -119,6 +165,7 @@ class FlightLogWriter:
     """
 
     __slots__ = (
+        "_abandoned",
         "_capacity",
         "_close_lock",
         "_closed",
@@ -152,6 +199,7 @@ class FlightLogWriter:
         queue_size: int = 50_000,
         flush_period_s: float = 1.0,
         chunk_size: int = 256 * 1024,
+        file: BinaryIO | None = None,
     ) -> None:
         unknown = sorted({name for name in topics.values() if name not in schemas})
         if unknown:
@@ -175,12 +223,13 @@ class FlightLogWriter:
         self._stop = threading.Event()
         self._dropped = 0
         self._messages = 0
-        self._rejected = 0
+        self._rejected = Rejections()
+        self._abandoned = False
         self._extra_metadata: Mapping[str, Mapping[str, str]] = {}
         self._failure: Exception | None = None
         self._stats: LogStats | None = None
 
-        self._file = self._part.open("wb")
+        self._file = self._part.open("wb") if file is None else file
         try:
             self._writer = Writer(
                 self._file,
@@ -215,7 +264,7 @@ class FlightLogWriter:
         """Messages submitted and not yet written."""
         return len(self._items)
 
-    def submit(self, topic: str, log_time_ns: int, message: Mapping[str, Any]) -> bool:
+    def submit(self, topic: str, log_time_ns: int, message: Mapping[str, Any] | bytes) -> bool:
         """Queue a message for writing; never blocks, never encodes.
 
         The message is encoded later, in the writer's thread: do not change it afterwards.
@@ -223,7 +272,7 @@ class FlightLogWriter:
         Args:
             topic: one of the writer's topics.
             log_time_ns: the message's log time (and publish time) (ns since the Unix epoch).
-            message: the JSON object to write.
+            message: the JSON object to write, or what :func:`encode_json` made of it.
 
         Returns:
             ``True`` if queued; ``False`` if the writer is closed or the queue is full (the
@@ -253,10 +302,20 @@ class FlightLogWriter:
         Raises:
             OSError: writing failed; the ``.part`` file is left for recovery.
         """
+        return self._end(extra_metadata, abandon=False)
+
+    def abandon(self) -> LogStats:
+        """Write every queued message and make the file durable, but do not finish it: the
+        ``.part`` file is left as a crash leaves it, for :func:`~.recover.recover` (the
+        station that was writing it is gone). Later calls return the same stats."""
+        return self._end({}, abandon=True)
+
+    def _end(self, extra_metadata: Mapping[str, Mapping[str, str]], abandon: bool) -> LogStats:
         with self._close_lock:
             if self._stats is not None:
                 return self._stats
             self._closed = True
+            self._abandoned = abandon
             self._extra_metadata = extra_metadata
             self._stop.set()
             self._items.append(None)
@@ -265,12 +324,13 @@ class FlightLogWriter:
                 raise self._failure
             with self._drop_lock:
                 self._dropped += len(self._items)  # submitted while close was starting
+            path = self._part if abandon else self._path
             self._stats = LogStats(
-                path=self._path,
+                path=path,
                 messages=self._messages,
                 dropped=self._dropped,
-                rejected=self._rejected,
-                bytes=self._path.stat().st_size,
+                rejected=self._rejected.count,
+                bytes=path.stat().st_size,
             )
             return self._stats
 
@@ -280,6 +340,9 @@ class FlightLogWriter:
         try:
             with self._file:
                 self._pump()
+                if self._abandoned:
+                    self._sync()
+                    return
                 for name, values in self._extra_metadata.items():
                     self._writer.add_metadata(name, dict(values))
                 self._writer.finish()
@@ -295,7 +358,6 @@ class FlightLogWriter:
         main = threading.main_thread()
         channels: dict[str, int] = {}
         schema_ids: dict[str, int] = {}
-        rejected_topics: set[str] = set()
         unflushed = False
         next_flush = time.monotonic() + self._flush_period_s
         while True:
@@ -313,10 +375,7 @@ class FlightLogWriter:
                     if reason is None:
                         unflushed = True
                     else:
-                        self._rejected += 1
-                        if topic not in rejected_topics:  # say it once per topic
-                            rejected_topics.add(topic)
-                            _LOG.warning("flight log: message on %s not written: %s", topic, reason)
+                        self._rejected.note(topic, reason)
                 now = time.monotonic()
                 if now >= next_flush:
                     if unflushed:
@@ -328,7 +387,7 @@ class FlightLogWriter:
         self,
         topic: str,
         log_time_ns: int,
-        message: Mapping[str, Any],
+        message: Mapping[str, Any] | bytes,
         channels: dict[str, int],
         schema_ids: dict[str, int],
     ) -> str | None:
@@ -346,14 +405,11 @@ class FlightLogWriter:
                 schema_ids[schema_name] = schema_id
             channel_id = self._writer.register_channel(topic, "json", schema_id)
             channels[topic] = channel_id
-        if type(log_time_ns) is not int or not 0 <= log_time_ns <= _MAX_TIME_NS:
-            return f"log time {log_time_ns!r} is not an integer in [0, 2**64) ns"
         try:
-            data = _ENCODE(message)
-        except _UNENCODABLE as exc:
-            return f"not JSON-encodable ({exc})"
-        if b":null" in data or b",null" in data or b"[null" in data:
-            return "not JSON-encodable (NaN or infinity)"
+            check_log_time(log_time_ns)
+            data = message if type(message) is bytes else encode_json(message)
+        except UnwritableError as exc:
+            return str(exc)
         self._writer.add_message(channel_id, log_time_ns, data, log_time_ns)
         self._messages += 1
         return None

@@ -90,7 +90,7 @@ def main(hold_s: float, log_path: str) -> None:
     end = {
         "outcome": result.outcome.value,
         "ticks": result.metrics.ticks,
-        "dropped": stats.dropped + stats.rejected + sink.dropped,
+        "dropped": stats.dropped + stats.rejected + sink.failed,
     }
     print(json.dumps(end), flush=True)
 

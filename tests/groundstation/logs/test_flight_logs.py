@@ -48,7 +48,7 @@ def fly_logged(name: str, tmp_path: Path, start_after_s: float | None = None):
     finally:
         backend.close()
     stats = sink.close(result.metrics)
-    assert stats.dropped == stats.rejected == sink.dropped == 0
+    assert stats.dropped == stats.rejected == sink.failed == 0
     return result, log_path
 
 

@@ -1,0 +1,332 @@
+"""The flight log written by a process of its own, fed through a pipe from the station.
+
+Threads of the station's process that encode and write the log share its GIL with the control
+loop: at full speed they cost the semicircle drag 18 % of its wall time, the hover 32 %, far
+more than their CPU time, because the loop waits for the GIL each time it lets go of it
+(docs/simulation.md). So the station's side, :class:`LogPipe`, only encodes each tick's
+messages as one JSON array where they are made (msgspec, ~25 µs a tick) and appends it to a
+buffer that goes into a non-blocking pipe every few ticks; a process started for the flight
+(``python -m groundstation.logs.pipe``) reads the pipe and runs the
+:class:`~.writer.FlightLogWriter`, with its own GIL, on the other core.
+
+On the pipe, frames of a kind (1 byte), a length (4 bytes, little-endian) and a payload:
+
+- ``OPEN``, first: the writer's arguments (pickled; both ends run this code);
+- ``BATCH``: one tick's messages, a JSON array of ``[topic number, log time (ns), message]``
+  (topic numbers count the topics in ``OPEN``'s order);
+- ``CLOSE``: the closing metadata (pickled); the process finishes the file and prints its
+  :class:`~.writer.LogStats` as one JSON line on its stdout.
+
+The ``.part`` file is created by the station (an unwritable path fails there, at once) and
+handed to the process. If the pipe ends without ``CLOSE`` — the station was killed — the
+process writes everything that reached the pipe, makes it durable and leaves the ``.part``
+file for ``catenary log recover``: a SIGKILL loses only what was still in the station's buffer
+(under 8 kB or 0.1 s of messages, against a second for a writer in the station's process).
+The process runs in a session of its own, so a Ctrl-C at the terminal or a signal to the
+station's process group does not stop it before it has written what it got.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import json
+import math
+import os
+import pickle
+import struct
+import subprocess
+import sys
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any, BinaryIO
+
+import msgspec
+
+from groundstation.logs.writer import (
+    Attachment,
+    FlightLogWriter,
+    LogStats,
+    Rejections,
+    UnwritableError,
+    check_log_time,
+    encode_json,
+)
+
+OPEN, BATCH, CLOSE = b"O", b"B", b"C"
+_FRAME = struct.Struct("<cI")
+_ENCODE = msgspec.json.Encoder().encode
+_DECODE = msgspec.json.Decoder().decode
+_SEND_BYTES = 8192
+_SEND_PERIOD_S = 0.1
+"""The buffer goes into the pipe once it holds this much, or this long after the last send:
+a system call every few ticks rather than every tick."""
+_PIPE_BYTES = 1 << 20
+"""Pipe capacity asked for (Linux's default is 64 kB: a few hundred ticks of the station)."""
+_CLOSE_TIMEOUT_S = 120.0
+"""Longest wait for the process to finish the file once closed (it writes ~10⁵ messages/s)."""
+
+Message = tuple[str, int, Mapping[str, Any]]
+"""``(topic, log time in ns, JSON object)``."""
+
+
+class LogPipe:
+    """The station's end: messages encoded and sent to the log process, never blocking.
+
+    Args:
+        path: the finished log's path (written as ``path + ".part"`` until closed).
+        schemas, topics, metadata, attachments: as for :class:`~.writer.FlightLogWriter`.
+        buffer_bytes: encoded messages kept while the pipe is full before new ones are dropped.
+
+    Raises:
+        ValueError: a topic names a schema that is not in ``schemas``.
+        OSError: the ``.part`` file cannot be created, or the process cannot be started.
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        schemas: Mapping[str, dict[str, Any]],
+        topics: Mapping[str, str],
+        metadata: Mapping[str, Mapping[str, str]],
+        attachments: Sequence[Attachment],
+        buffer_bytes: int = 32 << 20,
+    ) -> None:
+        unknown = sorted({name for name in topics.values() if name not in schemas})
+        if unknown:
+            raise ValueError(f"topics name schemas that are not given: {', '.join(unknown)}")
+        self._numbers = {topic: number for number, topic in enumerate(topics)}
+        self._buffer = bytearray()
+        self._buffer_bytes = buffer_bytes
+        self._dropped = 0
+        self._rejected = Rejections()
+        self._sent_s = -math.inf
+        self._stats: LogStats | None = None
+        part = Path(f"{path}.part")
+        read_end, self._fd = os.pipe()
+        try:
+            with part.open("wb") as file:
+                with contextlib.suppress(OSError):  # a smaller pipe: more buffering here
+                    fcntl.fcntl(self._fd, fcntl.F_SETPIPE_SZ, _PIPE_BYTES)
+                self._process = subprocess.Popen(
+                    [sys.executable, "-m", __name__, str(read_end), str(file.fileno())],
+                    pass_fds=(read_end, file.fileno()),
+                    stdin=subprocess.DEVNULL,
+                    stdout=subprocess.PIPE,
+                    start_new_session=True,
+                )
+        except BaseException:
+            os.close(self._fd)
+            part.unlink(missing_ok=True)
+            raise
+        finally:
+            os.close(read_end)
+        os.set_blocking(self._fd, False)
+        options = {
+            "path": str(path),
+            "schemas": dict(schemas),
+            "topics": dict(topics),
+            "metadata": {name: dict(values) for name, values in metadata.items()},
+            "attachments": list(attachments),
+        }
+        self._frame(OPEN, pickle.dumps(options))
+        self._send()
+
+    @property
+    def process_id(self) -> int:
+        """The log process's id."""
+        return self._process.pid
+
+    @property
+    def pending(self) -> int:
+        """Bytes encoded and not yet in the pipe."""
+        return len(self._buffer)
+
+    @property
+    def dropped(self) -> int:
+        """Messages dropped so far: the pipe and the buffer were full, or the process died."""
+        return self._dropped
+
+    def submit(self, messages: Iterable[Message]) -> None:
+        """Encode ``messages`` (one tick's) and send them; never blocks.
+
+        A message that cannot be written is counted and said once per topic; a tick that
+        does not fit the buffer is dropped whole and counted.
+        """
+        records = []
+        for topic, log_time_ns, message in messages:
+            number = self._numbers.get(topic)
+            try:
+                if number is None:
+                    raise UnwritableError("unknown topic")
+                check_log_time(log_time_ns)
+            except UnwritableError as exc:
+                self._rejected.note(topic, str(exc))
+            else:
+                records.append((number, log_time_ns, message))
+        if not records:
+            return
+        try:
+            batch = encode_json(records)
+        except UnwritableError:  # which one: each on its own, then the good ones again
+            records = [record for record in records if self._writable(*record)]
+            if not records:
+                return
+            batch = _ENCODE(records)
+        if self._fd < 0 or len(self._buffer) + len(batch) > self._buffer_bytes:
+            self._dropped += len(records)
+            return
+        self._frame(BATCH, batch)
+        now = time.monotonic()
+        if len(self._buffer) >= _SEND_BYTES or now - self._sent_s >= _SEND_PERIOD_S:
+            self._sent_s = now
+            self._send()
+
+    def _writable(self, number: int, _log_time_ns: int, message: Mapping[str, Any]) -> bool:
+        try:
+            encode_json(message)
+        except UnwritableError as exc:
+            self._rejected.note(list(self._numbers)[number], str(exc))
+            return False
+        return True
+
+    def close(self, extra_metadata: Mapping[str, Mapping[str, str]] = {}) -> LogStats:
+        """Send what is left and ``extra_metadata``; wait for the process to finish the file.
+
+        Calling it again returns the same stats.
+
+        Raises:
+            OSError: the process failed; the ``.part`` file is left for recovery.
+        """
+        if self._stats is not None:
+            return self._stats
+        if self._fd >= 0:
+            self._frame(CLOSE, pickle.dumps({k: dict(v) for k, v in extra_metadata.items()}))
+            os.set_blocking(self._fd, True)
+            try:
+                while self._buffer:
+                    self._write_some()
+            except BrokenPipeError:
+                self._buffer.clear()
+            os.close(self._fd)
+            self._fd = -1
+        try:
+            out, _ = self._process.communicate(timeout=_CLOSE_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            self._process.kill()
+            out, _ = self._process.communicate()
+        try:
+            written = json.loads(out)
+        except ValueError:
+            raise OSError(
+                f"the flight log's process failed (exit {self._process.returncode}); "
+                "its .part file is left for `catenary log recover`"
+            ) from None
+        self._stats = LogStats(
+            path=Path(written["path"]),
+            messages=written["messages"],
+            dropped=written["dropped"] + self._dropped,
+            rejected=written["rejected"] + self._rejected.count,
+            bytes=written["bytes"],
+        )
+        return self._stats
+
+    def _frame(self, kind: bytes, payload: bytes | bytearray) -> None:
+        self._buffer += _FRAME.pack(kind, len(payload))
+        self._buffer += payload
+
+    def _send(self) -> None:
+        """Put as much of the buffer into the pipe as it takes now."""
+        try:
+            while self._buffer:
+                self._write_some()
+        except BlockingIOError:
+            pass
+        except BrokenPipeError:  # the process died: what follows is dropped
+            os.close(self._fd)
+            self._fd = -1
+            self._buffer.clear()
+
+    def _write_some(self) -> None:
+        written = os.write(self._fd, self._buffer)
+        del self._buffer[:written]
+
+
+# --- the log process -------------------------------------------------------------------------
+
+
+def _read_exactly(stream: BinaryIO, size: int) -> bytes | None:
+    """``size`` bytes, or None if the pipe ended first."""
+    data = stream.read(size)
+    return data if data is not None and len(data) == size else None
+
+
+def _frames(stream: BinaryIO) -> Iterable[tuple[bytes, bytes]]:
+    """The pipe's frames until it ends (a torn last frame is the end)."""
+    while True:
+        header = _read_exactly(stream, _FRAME.size)
+        if header is None:
+            return
+        kind, size = _FRAME.unpack(header)
+        payload = _read_exactly(stream, size)
+        if payload is None:
+            return
+        yield kind, payload
+
+
+def _submit_batch(writer: FlightLogWriter, topics: list[str], batch: bytes) -> None:
+    """Hand a batch's messages to the writer, waiting while its queue is full: the pipe and
+    the station's buffer hold the rest, so nothing is dropped here."""
+    for number, log_time_ns, message in _DECODE(batch):
+        while not writer.submit(topics[number], log_time_ns, message):
+            time.sleep(0.002)
+
+
+def serve(stream: BinaryIO, file: BinaryIO) -> LogStats | None:
+    """Write the log the pipe ``stream`` carries into the opened ``.part`` ``file``."""
+    frames = iter(_frames(stream))
+    first = next(frames, None)
+    if first is None or first[0] != OPEN:
+        file.close()
+        return None
+    options = pickle.loads(first[1])
+    writer = FlightLogWriter(
+        options["path"],
+        schemas=options["schemas"],
+        topics=options["topics"],
+        metadata=options["metadata"],
+        attachments=options["attachments"],
+        file=file,
+    )
+    topics = list(options["topics"])
+    for kind, payload in frames:
+        if kind == BATCH:
+            _submit_batch(writer, topics, payload)
+        elif kind == CLOSE:
+            return writer.close(pickle.loads(payload))
+    return writer.abandon()
+
+
+def main(argv: Sequence[str]) -> int:
+    """``python -m groundstation.logs.pipe READ_FD FILE_FD``: serve one flight's log."""
+    read_fd, file_fd = int(argv[0]), int(argv[1])
+    with os.fdopen(read_fd, "rb") as stream:
+        stats = serve(stream, os.fdopen(file_fd, "wb"))
+    if stats is None:
+        return 1
+    written = {
+        "path": str(stats.path),
+        "messages": stats.messages,
+        "dropped": stats.dropped,
+        "rejected": stats.rejected,
+        "bytes": stats.bytes,
+    }
+    with contextlib.suppress(BrokenPipeError):  # the station is gone; the file is written
+        print(json.dumps(written), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

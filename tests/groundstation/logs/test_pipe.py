@@ -1,0 +1,210 @@
+"""LogPipe: the flight log written by its own process — round trip, rejections, a full pipe,
+a dead log process, and a station killed with SIGKILL (its whole process group)."""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+from mcap.reader import make_reader
+
+from groundstation.logs.pipe import LogPipe
+from groundstation.logs.recover import recover
+from tests.groundstation.logs.test_writer import ROOT
+
+T0_NS = 1_700_000_000_000_000_000
+TOPICS = {"/cf1/state": "s", "/cf2/state": "s", "/station/tick": "s"}
+SCHEMAS: dict[str, dict[str, Any]] = {"s": {"type": "object"}}
+
+
+def open_pipe(path: Path, **kwargs: Any) -> LogPipe:
+    return LogPipe(
+        path,
+        schemas=SCHEMAS,
+        topics=TOPICS,
+        metadata={"flight": {"mission": "test"}},
+        attachments=[("mission.yaml", "text/yaml", b"name: test\n")],
+        **kwargs,
+    )
+
+
+def tick(k: int) -> list[tuple[str, int, dict[str, Any]]]:
+    t = T0_NS + k * 8_333_333
+    return [
+        ("/cf1/state", t, {"k": k, "x": k / 3}),
+        ("/cf2/state", t, {"k": k, "x": -k / 3}),
+        ("/station/tick", t, {"k": k}),
+    ]
+
+
+def read_all(path: Path) -> tuple[list[tuple[str, int, Any]], dict[str, dict[str, str]]]:
+    with path.open("rb") as stream:
+        reader = make_reader(stream)
+        messages = [
+            (channel.topic, message.log_time, json.loads(message.data))
+            for _, channel, message in reader.iter_messages(log_time_order=False)
+        ]
+        metadata = {record.name: dict(record.metadata) for record in reader.iter_metadata()}
+        attachments = [a.name for a in reader.iter_attachments()]
+    assert attachments == ["mission.yaml"]
+    return messages, metadata
+
+
+def test_every_message_and_the_closing_metadata_reach_the_file(tmp_path: Path) -> None:
+    path = tmp_path / "flight.mcap"
+    pipe = open_pipe(path)
+    sent = [message for k in range(2000) for message in tick(k)]
+    for k in range(2000):
+        pipe.submit(tick(k))
+    stats = pipe.close({"metrics": {"json": "{}"}})
+
+    assert stats.path == path and path.exists() and not Path(f"{path}.part").exists()
+    assert (stats.messages, stats.dropped, stats.rejected) == (len(sent), 0, 0)
+    assert stats.bytes == path.stat().st_size
+    messages, metadata = read_all(path)
+    assert messages == sent  # in order, times and contents as submitted
+    assert metadata == {"flight": {"mission": "test"}, "metrics": {"json": "{}"}}
+    assert pipe.close() is stats  # idempotent
+
+
+def test_unwritable_messages_are_counted_and_said_once_and_the_rest_of_the_tick_is_kept(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    path = tmp_path / "flight.mcap"
+    pipe = open_pipe(path)
+    with caplog.at_level(logging.WARNING, logger="groundstation.logs.writer"):
+        for k in range(3):
+            good, other, tick_message = tick(k)
+            pipe.submit(
+                [
+                    good,
+                    ("/cf2/state", other[1], {"x": math.nan}),  # NaN: not JSON
+                    ("/nowhere", other[1], {"k": k}),  # no such topic
+                    ("/station/tick", -1, tick_message[2]),  # before 1970: not MCAP
+                    ("/station/tick", tick_message[1], {"x": object()}),  # not JSON at all
+                ]
+            )
+    stats = pipe.close()
+
+    assert (stats.messages, stats.rejected, stats.dropped) == (3, 12, 0)
+    assert [message[2] for message in read_all(path)[0]] == [{"k": k, "x": k / 3} for k in range(3)]
+    warned = [r.getMessage() for r in caplog.records]
+    assert len(warned) == 3  # once per topic, whatever the reason
+    assert any("/cf2/state" in w and "NaN" in w for w in warned)
+    assert any("/nowhere" in w and "unknown topic" in w for w in warned)
+    assert any("/station/tick" in w and "log time -1" in w for w in warned)
+
+
+def test_a_stopped_log_process_never_blocks_the_station_and_drops_only_what_overflows(
+    tmp_path: Path,
+) -> None:
+    """The log process frozen (SIGSTOP): submissions go on, fill the pipe and the buffer,
+    and are dropped and counted beyond; once it runs again everything kept is written."""
+    path = tmp_path / "flight.mcap"
+    pipe = open_pipe(path, buffer_bytes=256 * 1024)
+    os.kill(pipe.process_id, signal.SIGSTOP)
+    submitted = 0
+    try:
+
+        def flood() -> None:
+            nonlocal submitted
+            while pipe.dropped == 0 or submitted < 30_000:
+                pipe.submit(tick(submitted))
+                submitted += 1
+
+        flooding = threading.Thread(target=flood, daemon=True)
+        flooding.start()
+        flooding.join(timeout=60)
+        assert not flooding.is_alive(), "submit blocked on a full pipe"
+    finally:
+        os.kill(pipe.process_id, signal.SIGCONT)
+    stats = pipe.close()
+
+    assert stats.dropped > 0
+    assert stats.messages + stats.dropped == 3 * submitted
+    assert len(read_all(path)[0]) == stats.messages
+
+
+def test_a_dead_log_process_leaves_the_station_flying_and_close_says_so(tmp_path: Path) -> None:
+    path = tmp_path / "flight.mcap"
+    pipe = open_pipe(path)
+    pipe.submit(tick(0))
+    os.kill(pipe.process_id, signal.SIGKILL)
+    for k in range(1, 5000):  # into a pipe nobody reads: never raises, never blocks for long
+        pipe.submit(tick(k))
+    with pytest.raises(OSError, match=r"flight log's process failed .* recover"):
+        pipe.close()
+    assert Path(f"{path}.part").exists()
+
+
+STATION = """
+import sys, time
+from groundstation.logs.pipe import LogPipe
+from tests.groundstation.logs.test_pipe import open_pipe, tick
+from pathlib import Path
+pipe = open_pipe(Path(sys.argv[1]))
+print(pipe.process_id, flush=True)
+k, next_s = 0, time.monotonic()
+while True:
+    pipe.submit(tick(k))
+    print(k, time.monotonic(), flush=True)
+    k += 1
+    next_s += 1 / 120
+    time.sleep(max(0.0, next_s - time.monotonic()))
+"""
+
+
+@pytest.mark.slow
+def test_a_station_killed_with_its_process_group_loses_at_most_a_tenth_of_a_second(
+    tmp_path: Path,
+) -> None:
+    """SIGKILL to the station's whole process group, as a terminal's or a supervisor's kill
+    does: the log process, in a session of its own, writes everything that reached the pipe
+    and leaves the .part file, which recovers to a gap-free prefix of what was submitted;
+    what is lost was submitted within 0.1 s (the buffer's send period) of the last tick."""
+    path = tmp_path / "flight.mcap"
+    with subprocess.Popen(
+        [sys.executable, "-c", STATION, str(path)],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    ) as station:
+        assert station.stdout is not None
+        printed: dict[int, float] = {}
+        try:
+            log_process = int(station.stdout.readline())
+            while len(printed) < 360:  # 3 s of ticks
+                k, at = station.stdout.readline().split()
+                printed[int(k)] = float(at)
+        finally:
+            os.killpg(station.pid, signal.SIGKILL)
+        for line in station.stdout.read().splitlines():
+            if len(line.split()) == 2:  # not a line torn by the kill
+                k, at = line.split()
+                printed[int(k)] = float(at)
+    deadline = time.monotonic() + 30
+    while Path(f"/proc/{log_process}").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not Path(f"/proc/{log_process}").exists(), "the log process did not finish"
+    assert not path.exists()
+
+    report = recover(f"{path}.part", tmp_path / "recovered.mcap")
+    got = read_all(tmp_path / "recovered.mcap")[0]
+    assert report.messages == len(got)
+    kept = len(got) // 3
+    assert got == [message for k in range(kept) for message in tick(k)]
+    last = max(printed)
+    assert kept <= last + 1
+    if kept <= last:  # the printing lags the submitting by a little on a loaded machine
+        assert printed[last] - printed[kept] < 0.1 + 0.1
