@@ -2,7 +2,8 @@
 
 The hover mission's hold step is stretched to ``--minutes`` and flown paced to the wall clock
 (``--speed realtime``), with the flight log written as ``catenary fly`` does. Every 10 s the
-process's resident set size (RSS, from /proc/self/statm) is sampled; the table shows it with
+resident set size (RSS, from /proc/PID/statm) of the station's process and of its log's
+process together is sampled; the table shows it with
 the frames missed in each interval. At the end: the RSS growth, the least-squares slope after
 ``--warm-up`` minutes (goal <= 0.05 MB/min: flat over a flight of hours), and the share of
 frames missed over the whole flight. Linux only (/proc).
@@ -33,10 +34,13 @@ SAMPLE_PERIOD_S = 10.0
 _PAGE_BYTES = os.sysconf("SC_PAGE_SIZE")
 
 
-def rss_mb() -> float:
-    """The process's resident set size (MB)."""
-    with open("/proc/self/statm") as statm:
-        return int(statm.read().split()[1]) * _PAGE_BYTES / 1e6
+def rss_mb(*processes: int | str) -> float:
+    """The processes' resident set sizes, added up (MB)."""
+    total = 0
+    for process in processes:
+        with open(f"/proc/{process}/statm") as statm:
+            total += int(statm.read().split()[1])
+    return total * _PAGE_BYTES / 1e6
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,9 +76,8 @@ def fly(minutes: float, seed: int, log_dir: Path) -> tuple[list[Sample], str]:
             nonlocal ticks
             ticks += 1
             if report.frame.time_s >= SAMPLE_PERIOD_S * len(samples):
-                row = Sample(
-                    report.frame.time_s / 60.0, rss_mb(), ticks, backend.mocap.missed_frames
-                )
+                rss = rss_mb("self", sink.log_process_id)
+                row = Sample(report.frame.time_s / 60.0, rss, ticks, backend.mocap.missed_frames)
                 samples.append(row)
                 _print_row(row, samples[-2] if len(samples) > 1 else None)
 

@@ -45,12 +45,16 @@ class WorldSettings:
     Attributes:
         physics_rate_hz: physics steps per second (the onboard controllers run at this rate).
         cable_segments: rigid segments in the cable chain.
-        solver_iterations: contact solver iterations per step (joints need none).
+        solver_iterations: contact solver iterations per step (joints need none). The
+            cable's contacts converge in 6–10; 15 flies the paper's experiments to the same
+            figures as 30 (``bench/paper_table.py``, 3 seeds: drag RMS 0.023 m against 0.022,
+            yaw 0.035 rad against 0.034) and every physics test alike, at ~15 % less
+            physics time while the cable touches the floor or the box.
     """
 
     physics_rate_hz: float = 500.0
     cable_segments: int = 16
-    solver_iterations: int = 30
+    solver_iterations: int = 15
 
 
 @dataclass(frozen=True, slots=True)

@@ -38,6 +38,11 @@ class LogSink:
         """Reports not recorded because encoding them raised (a bug, said once)."""
 
     @property
+    def log_process_id(self) -> int:
+        """The id of the process writing the file."""
+        return self._pipe.process_id
+
+    @property
     def pending(self) -> int:
         """Bytes waiting for room in the pipe (a backlog, not a leak: the buffer is bounded,
         and a flight in real time keeps it empty)."""
