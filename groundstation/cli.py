@@ -92,8 +92,8 @@ def _check(args: argparse.Namespace) -> int:
 
 
 def _fly(args: argparse.Namespace) -> int:
-    """Fly a mission; see groundstation.flight for the loop."""
-    from groundstation.flight import fly  # heavy imports (PyBullet) only when flying
+    """Fly a mission; see groundstation.fly_command (its first line) and groundstation.flight."""
+    from groundstation.fly_command import fly  # the mission's imports; PyBullet after its line
 
     return fly(args)
 

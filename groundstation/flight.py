@@ -1,4 +1,5 @@
-"""`catenary fly`: build the fleet and mocap a mission asks for, fly it, report.
+"""`catenary fly` once the mission is loaded and announced (:mod:`groundstation.fly_command`):
+build the fleet and mocap it asks for, fly it, report.
 
 Progress (every state transition, a status line once while waiting for the dashboard's Start
 and every few seconds of flight) goes to stdout; at the end the summary table, or one line
@@ -33,7 +34,6 @@ from typing import TYPE_CHECKING
 
 from groundstation import interrupts
 from groundstation.metrics import format_summary
-from groundstation.mission import MissionError, load_mission
 from groundstation.mission.plan import PlannedStep
 from groundstation.mission.schema import Mission
 from groundstation.output import say
@@ -46,6 +46,7 @@ if TYPE_CHECKING:
     from drivers.sim import SimBackend
     from groundstation.dashboard.live import LiveDashboard
     from groundstation.logs.sink import LogSink
+    from groundstation.mission import LoadedMission
     from groundstation.real_lab import RealLab
 
 EXIT_CODES = {
@@ -131,25 +132,10 @@ class FlightRecorder:
             stats.path.unlink(missing_ok=True)
 
 
-def fly(args: argparse.Namespace) -> int:
-    """Run `catenary fly` with parsed arguments; returns the exit code."""
-    try:
-        loaded = load_mission(args.mission)
-    except MissionError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+def fly_mission(args: argparse.Namespace, loaded: LoadedMission, lab: RealLab | None) -> int:
+    """Fly a mission already loaded and announced (:mod:`groundstation.fly_command`), in the
+    simulated lab or in ``lab``; returns the exit code."""
     mission = loaded.mission
-    driver = args.fleet or mission.fleet.driver
-    lab = None
-    if driver != "sim":
-        from drivers.base import DriverError
-        from groundstation.real_lab import RealLab
-
-        try:
-            lab = RealLab(mission, driver)
-        except DriverError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
     server = None
     if not args.headless:
         from groundstation.dashboard.access import new_token
@@ -199,8 +185,6 @@ def fly(args: argparse.Namespace) -> int:
                 )
                 return 2
             recorder = FlightRecorder(sink, station)
-        if not args.quiet:
-            say(*_banner(mission.name, lab, driver, args))
         if server is not None:
             from groundstation.dashboard.access import operator_url
             from groundstation.dashboard.server import url_of
@@ -260,14 +244,6 @@ def new_loop() -> asyncio.AbstractEventLoop:
         loop.close()
         raise interrupts.Interrupted(signals[0])
     return loop
-
-
-def _banner(name: str, lab: RealLab | None, driver: str, args: argparse.Namespace) -> list[str]:
-    """What is about to fly, where."""
-    if lab is None:
-        speed = "max" if args.speed is None else f"{args.speed:g}×"
-        return [f"flying {name} in the simulated lab (speed {speed}, seed {args.seed})"]
-    return [f"flying {name} with the {driver} fleet:", *lab.describe()]
 
 
 def _close_dashboard(server: viser.ViserServer | None, dashboard: LiveDashboard | None) -> None:
