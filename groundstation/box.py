@@ -328,6 +328,15 @@ def quad_targets(
     )
 
 
+def quad_positions(reference: BoxReference, offsets_b: FloatArray) -> FloatArray:
+    """The positions of :func:`quad_targets` alone, the same numbers: offsets (k, 3) → (k, 3).
+
+    For checks that sample a whole plan (the mission's geofence): the derivatives would cost
+    them four times as much, for nothing.
+    """
+    return reference.position + offsets_b @ box_rotation(reference.yaw_rad, reference.tip_rad).T
+
+
 def pivot_point(box: BoxGeometry, position_com: ArrayLike, yaw_rad: float) -> FloatArray:
     """World position of the midpoint of the front-bottom edge of a box resting flat.
 

@@ -18,7 +18,7 @@ from groundstation.box import (
     BoxGeometry,
     BoxReference,
     quad_offsets,
-    quad_target,
+    quad_positions,
     reference_along,
     tipping_reference,
 )
@@ -440,11 +440,14 @@ def _step_points(
     """
     if step.contact is None:
         return
+    offsets: dict[BoxGeometry, np.ndarray] = {}  # the quads' offsets on each face, made once
     for reference, box in _box_references(mission, step, period_s):
         yield "the box", reference.position
         if box is not None:
-            for name, offset in zip(("cf1", "cf2"), quad_offsets(box, step.contact), strict=True):
-                yield name, quad_target(reference, offset)[0]
+            if box not in offsets:
+                offsets[box] = np.array(quad_offsets(box, step.contact))
+            for name, offset in zip(("cf1", "cf2"), offsets[box], strict=True):
+                yield name, quad_positions(reference, offset[None, :])[0]
 
 
 def _box_references(

@@ -27,7 +27,9 @@ from groundstation.box import (
     net_pull_n,
     pivot_point,
     quad_offsets,
+    quad_positions,
     quad_target,
+    quad_targets,
     tip_or_slide,
     tipping_reference,
 )
@@ -321,6 +323,17 @@ def test_quad_target_derivatives_match_finite_differences(seed: int) -> None:
         fd_acceleration = _central(lambda s: quad_target(reference(s), offset)[1], t)
         np.testing.assert_allclose(velocity, fd_velocity, rtol=1e-5, atol=1e-7)
         np.testing.assert_allclose(acceleration, fd_acceleration, rtol=1e-5, atol=1e-7)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_quad_positions_are_quad_targets_positions_to_the_bit(seed: int) -> None:
+    # The geofence check samples positions alone; it must see what the derivatives' caller sees.
+    reference, _ = _random_reference(seed)
+    offsets = np.random.default_rng(seed).uniform(-1.0, 1.0, (2, 3))
+    for t in (0.0, 0.7, 2.3):
+        for k in range(1, len(offsets) + 1):
+            expected = quad_targets(reference(t), offsets[:k])[0]
+            assert quad_positions(reference(t), offsets[:k]).tobytes() == expected.tobytes()
 
 
 def test_quad_target_cross_term_pure_rates() -> None:
