@@ -15,8 +15,8 @@ the box carries 1.0, so box–floor friction is the tile's and cable–box frict
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pybullet
@@ -24,8 +24,9 @@ import pybullet
 from groundstation.mission.schema import Mission
 from groundstation.vehicles import VehicleProfile
 
-if TYPE_CHECKING:
-    from scipy.spatial.transform import Rotation
+Quaternion = tuple[float, float, float, float]
+"""(x, y, z, w), as PyBullet takes them."""
+_IDENTITY: Quaternion = (0.0, 0.0, 0.0, 1.0)
 
 CABLE_RADIUS_M = 0.004
 CABLE_ROLLING_FRICTION_M = 0.005
@@ -86,18 +87,46 @@ def _quad_shape(client: int, profile: VehicleProfile) -> int:
     )
 
 
-def _segment_orientations(points: np.ndarray) -> list[Rotation]:
-    """World orientation of each segment: its local z axis along the cable."""
-    # scipy is imported where a world is built, not with the module: it costs every
-    # `catenary` command 0.3 s or more to import.
-    from scipy.spatial.transform import Rotation
+def _joint_positions(points: np.ndarray) -> list[Quaternion]:
+    """Each ball joint's position, from cf1's to cf2's, that lays the cable along ``points``:
+    its segment's orientation in its parent's frame (cf1 and cf2 level)."""
+    orientations = _segment_orientations(points)
+    parents, children = [_IDENTITY, *orientations], [*orientations, _IDENTITY]
+    return [_relative(parent, child) for parent, child in zip(parents, children, strict=True)]
 
-    result = []
-    for a, b in itertools.pairwise(points):
-        direction = (b - a) / np.linalg.norm(b - a)
-        rotation, _ = Rotation.align_vectors([direction], [[0.0, 0.0, 1.0]])
-        result.append(rotation)
-    return result
+
+def _segment_orientations(points: np.ndarray) -> list[Quaternion]:
+    """World orientation of each segment: its local z axis along the cable."""
+    return [_shortest_arc((b - a) / np.linalg.norm(b - a)) for a, b in itertools.pairwise(points)]
+
+
+def _shortest_arc(direction: np.ndarray) -> Quaternion:
+    """The smallest rotation taking +z onto the unit vector ``direction``: about z × d, by the
+    angle between them.
+
+    In closed form, not with scipy's ``Rotation.align_vectors``: importing scipy's rotations
+    costs every flight 0.3 s or more. The two agree within 1e-13 (tests/sim/test_world.py).
+    """
+    x, y, z = (float(value) for value in direction)
+    sine = math.hypot(x, y)  # |z × d|
+    if sine == 0.0:  # along z: no turn, or half a turn about y (the axis scipy picks)
+        return _IDENTITY if z > 0.0 else (0.0, 1.0, 0.0, 0.0)
+    half = math.atan2(sine, z) / 2.0
+    scale = math.sin(half) / sine
+    return (-y * scale, x * scale, 0.0, math.cos(half))
+
+
+def _relative(parent: Quaternion, child: Quaternion) -> Quaternion:
+    """``parent⁻¹ ⊗ child`` (Hamilton product) of unit quaternions: the child's orientation in
+    its parent's frame, as a joint's position."""
+    px, py, pz, pw = -parent[0], -parent[1], -parent[2], parent[3]
+    cx, cy, cz, cw = child
+    return (
+        pw * cx + px * cw + py * cz - pz * cy,
+        pw * cy - px * cz + py * cw + pz * cx,
+        pw * cz + px * cy - py * cx + pz * cw,
+        pw * cw - px * cx - py * cy - pz * cz,
+    )
 
 
 def build_world(
@@ -228,18 +257,10 @@ def _build_robot(
         linkJointAxis=[[0.0, 0.0, 1.0]] * links,
         physicsClientId=client,
     )
-    from scipy.spatial.transform import Rotation  # see _segment_orientations
-
-    parent = Rotation.identity()
-    for joint, orientation in enumerate(_segment_orientations(points)):
-        relative = (parent.inv() * orientation).as_quat()
+    for joint, position in enumerate(_joint_positions(points)):
         pybullet.resetJointStateMultiDof(
-            robot, joint, targetValue=relative.tolist(), physicsClientId=client
+            robot, joint, targetValue=list(position), physicsClientId=client
         )
-        parent = orientation
-    pybullet.resetJointStateMultiDof(
-        robot, segments, targetValue=parent.inv().as_quat().tolist(), physicsClientId=client
-    )
     for joint in range(links):
         # Spherical joints come with a motor; give it no force so the joints swing freely.
         pybullet.setJointMotorControlMultiDof(

@@ -92,6 +92,14 @@ def test_fly_says_what_flies_before_importing_the_simulator(
     assert report["loaded"] == []
 
 
+@pytest.mark.slow
+def test_a_headless_flight_in_the_simulated_lab_imports_only_pybullet(tmp_path: Path) -> None:
+    # Before: scipy too, for the rotations that lay the cable along its first shape.
+    argv = ["fly", "missions/hover.yaml", "--headless", "--speed", "max", "--quiet", "--no-log"]
+    report = loaded_by(argv, "end", HEAVY, tmp_path)
+    assert report["loaded"] == ["pybullet"]
+
+
 @pytest.mark.parametrize("mission", MISSIONS)
 def test_check_imports_nothing_heavy(mission: str, tmp_path: Path) -> None:
     report = loaded_by(["check", f"missions/{mission}"], "end", HEAVY + SIMULATOR, tmp_path)
