@@ -47,10 +47,10 @@ class WorldSettings:
         physics_rate_hz: physics steps per second (the onboard controllers run at this rate).
         cable_segments: rigid segments in the cable chain.
         solver_iterations: contact solver iterations per step (joints need none). The
-            cable's contacts converge in 6–10; 15 flies the paper's experiments to the same
-            figures as 30 (``bench/paper_table.py``, 3 seeds: drag RMS 0.023 m against 0.022,
-            yaw 0.035 rad against 0.034) and every physics test alike, at ~15 % less
-            physics time while the cable touches the floor or the box.
+            cable's contacts converge in 6–10, but the box's pivot edge needs more when it
+            is rolled: with 15 the drag-then-roll slid instead of tipping on 4 of 8 seeds
+            (3 of 8 with 30), and a residual threshold of 1e-4 nearly doubled the drag's yaw
+            error.
     """
 
     physics_rate_hz: float = 500.0
