@@ -106,8 +106,8 @@ def _xyz(vector: np.ndarray | Sequence[float]) -> dict[str, float]:
 
 
 def _xyzw(quaternion: np.ndarray | Sequence[float]) -> dict[str, float]:
-    x, y, z, w = (float(value) for value in quaternion)
-    return {"x": x, "y": y, "z": z, "w": w}
+    x, y, z, w = quaternion
+    return {"x": float(x), "y": float(y), "z": float(z), "w": float(w)}
 
 
 def _yaw_quaternion(yaw_rad: float) -> tuple[float, float, float, float]:
@@ -283,13 +283,14 @@ class TelemetryEncoder:
         """
         time_ns = log_time_ns(report.frame.time_s)
         stamp = foxglove_time(time_ns)
-        poses = {
-            name: pose
-            for name, pose in report.frame.poses.items()
-            if _finite(
-                {"position": pose.position.tolist(), "orientation": pose.quaternion_xyzw.tolist()}
-            )
-        }
+        # Each finite pose as (position, orientation xyzw) lists, made once for every message.
+        seen: dict[str, tuple[list[float], list[float]]] = {}
+        poses: dict[str, Pose] = {}
+        for name, pose in report.frame.poses.items():
+            position, orientation = pose.position.tolist(), pose.quaternion_xyzw.tolist()
+            if all(map(math.isfinite, position)) and all(map(math.isfinite, orientation)):
+                seen[name] = position, orientation
+                poses[name] = pose
         box = desired = None
         if box_state is not None:
             box = _box_record(
@@ -308,7 +309,7 @@ class TelemetryEncoder:
                 _add_tip(desired, report.desired_tip_rad)
 
         messages: list[Message] = []
-        transforms = self._transforms(stamp, poses, desired)
+        transforms = self._transforms(stamp, seen, desired)
         if transforms:
             messages.append(("/tf", time_ns, {"transforms": transforms}))
         if box is not None:
@@ -316,7 +317,7 @@ class TelemetryEncoder:
         if desired is not None:
             messages.append(("/box/desired", time_ns, desired))
         for name in VEHICLES:
-            messages.extend(self._vehicle(stamp, time_ns, name, report, poses.get(name)))
+            messages.extend(self._vehicle(stamp, time_ns, name, report, seen.get(name)))
         tick = self._tick_message(stamp, report)
         if tick is not None:
             messages.append(("/station/tick", time_ns, tick))
@@ -338,14 +339,10 @@ class TelemetryEncoder:
     def _transforms(
         self,
         stamp: dict[str, int],
-        poses: dict[str, Pose],
+        poses: dict[str, tuple[list[float], list[float]]],
         desired: dict[str, Any] | None,
     ) -> list[dict[str, Any]]:
-        frames = [
-            (name, poses[name].position, poses[name].quaternion_xyzw)
-            for name in (*VEHICLES, BOX)
-            if name in poses
-        ]
+        frames = [(name, *poses[name]) for name in (*VEHICLES, BOX) if name in poses]
         if desired is not None:
             frames.append(("box_desired", desired["position"], _yaw_quaternion(desired["yaw"])))
         return [
@@ -365,9 +362,10 @@ class TelemetryEncoder:
         time_ns: int,
         name: str,
         report: TickReport,
-        pose: Pose | None,
+        pose: tuple[list[float], list[float]] | None,
     ) -> list[Message]:
-        """A quad's state (when seen), setpoint (when sent) and status (every 12th tick)."""
+        """A quad's state (when seen: position and orientation lists), setpoint (when sent)
+        and status (every 12th tick)."""
         messages: list[Message] = []
         setpoint = report.setpoints.get(name)
         commanded = None if setpoint is None else _setpoint(stamp, setpoint)
@@ -377,9 +375,9 @@ class TelemetryEncoder:
             velocity = [0.0, 0.0, 0.0] if commanded is None else commanded["velocity"]
             state = {
                 "timestamp": stamp,
-                "position": pose.position.tolist(),
+                "position": pose[0],
                 "velocity": velocity,
-                "orientation": pose.quaternion_xyzw.tolist(),
+                "orientation": pose[1],
             }
             tension = report.cable_tension_n.get(name, math.nan)
             if math.isfinite(tension):
