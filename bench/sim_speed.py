@@ -11,8 +11,11 @@ The lab alone: two quads with their onboard firmware at 500 Hz, the cable, the b
 120 Hz with noise, and full-state setpoints streamed every frame as the station does; hovering
 with the cable hanging free, and lifting off with the cable lying on the floor.
 
-Run: python bench/sim_speed.py [--runs N] [--seconds S] [--missions a,b]. Prints tables;
-not a test.
+Last, the physics of one mission (``--contacts``, drag_semicircle by default) by what the cable
+touches after each step: the floor with the quads standing, the floor alone (lifting off,
+landing), the box (pressed on it while dragging or rolling, the floor perhaps too), nothing.
+Run: python bench/sim_speed.py [--runs N] [--seconds S] [--missions a,b] [--contacts NAME].
+Prints tables; not a test.
 """
 
 from __future__ import annotations
@@ -53,6 +56,67 @@ class PhysicsTimer:
         start = time.perf_counter()
         self._step(*args)
         self.seconds += time.perf_counter() - start
+
+
+class ContactPhaseTimer(PhysicsTimer):
+    """:class:`PhysicsTimer` that also files each step under what the cable touched after it
+    (the contact query is outside the timing)."""
+
+    PHASES = ("floor, quads down", "floor", "box", "free")
+
+    def __init__(self, lab: SimLab) -> None:
+        super().__init__()
+        self._world = lab.world
+        self.steps = dict.fromkeys(self.PHASES, 0)
+        self.phase_seconds = dict.fromkeys(self.PHASES, 0.0)
+        self.contacts = dict.fromkeys(self.PHASES, 0)
+
+    def __call__(self, *args: object) -> None:
+        before = self.seconds
+        super().__call__(*args)
+        world = self._world
+        points = pybullet.getContactPoints(bodyA=world.robot, physicsClientId=world.client)
+        cable = [p for p in points if 0 <= p[3] < world.segments]
+        if any(p[2] == world.box for p in cable):
+            phase = "box"
+        elif cable and any(p[3] in (-1, world.segments) for p in points):
+            phase = "floor, quads down"
+        else:
+            phase = "floor" if cable else "free"
+        self.steps[phase] += 1
+        self.phase_seconds[phase] += self.seconds - before
+        self.contacts[phase] += len(points)
+
+
+def contacts_table(name: str, runs: int) -> None:
+    """Physics µs per step of one mission, by what the cable touches (median of runs)."""
+    path = ROOT / "missions" / f"{name}.yaml"
+    timers = []
+    for _ in range(runs):
+        mission = load_mission(path).mission
+        backend = SimBackend(mission, seed=0, speed=None)
+        station = Station(mission, backend.fleet, backend.mocap)
+        timer = ContactPhaseTimer(backend.lab)
+        sim.lab.pybullet.stepSimulation = timer  # type: ignore[attr-defined]
+        try:
+            asyncio.run(station.run())
+        finally:
+            sim.lab.pybullet.stepSimulation = timer._step  # type: ignore[attr-defined]
+            backend.close()
+        timers.append(timer)
+    print(f"{name + ': the cable on':<26} {'steps':>6} {'µs/step':>8} {'contacts':>8} {'share':>6}")
+    total = statistics.median(timer.seconds for timer in timers)
+    for phase in ContactPhaseTimer.PHASES:
+        steps = timers[0].steps[phase]
+        if not steps:
+            continue
+        seconds = statistics.median(timer.phase_seconds[phase] for timer in timers)
+        contacts = timers[0].contacts[phase] / steps
+        print(
+            f"{phase:<26} {steps:>6} {seconds / steps * 1e6:>8.0f} {contacts:>8.1f} "
+            f"{100 * seconds / total:>5.0f}%"
+        )
+    print(f"(median of {runs} runs; contacts: points between the robot and the rest, a step)")
 
 
 def hover(lab: SimLab, seconds: float) -> None:
@@ -187,6 +251,7 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=3)
     parser.add_argument("--seconds", type=float, default=5.0)
     parser.add_argument("--missions", default=",".join(MISSIONS))
+    parser.add_argument("--contacts", default="drag_semicircle")
     args = parser.parse_args()
     missions_table([name for name in args.missions.split(",") if name], args.runs)
     print(f"{'lab alone':<34} {'real-time ×':>11} {'physics µs/step':>16} {'python µs/step':>15}")
@@ -197,7 +262,8 @@ def main() -> None:
         runs = [measure(phase, seconds) for _ in range(args.runs)]
         rtf, physics, python = (statistics.median(column) for column in zip(*runs, strict=True))
         print(f"{label:<34} {rtf:>11.1f} {physics:>16.0f} {python:>15.0f}")
-    print(f"(median of {args.runs} runs; physics 500 Hz, 16 cable segments, mocap 120 Hz)")
+    print(f"(median of {args.runs} runs; physics 500 Hz, 16 cable segments, mocap 120 Hz)\n")
+    contacts_table(args.contacts, args.runs)
 
 
 if __name__ == "__main__":
