@@ -92,7 +92,7 @@ def main() -> None:
             [
                 ("box rotation (deg)", "rotation_deg", "90 (0 → π/2)"),
                 ("roll step, with approach (s)", "roll_s", "—"),
-                ("success", "success", "yes"),
+                ("success (share of seeds)", "success", "yes"),
             ],
         ),
         (
@@ -103,7 +103,7 @@ def main() -> None:
                 ("drag step, with approach (s)", "drag_s", "5.5"),
                 ("roll step, with approach (s)", "roll_s", "—"),
                 ("box rotation (deg)", "rotation_deg", "90"),
-                ("success", "success", "yes"),
+                ("success (share of seeds)", "success", "yes"),
             ],
         ),
     ]
@@ -113,7 +113,9 @@ def main() -> None:
         for flight in flights:
             flight["free_s"] = flight.get("takeoff_s", 0.0) + flight.get("move_s", 0.0)
         for label, key, paper in figures:
-            ours = statistics.median(flight.get(key, math.nan) for flight in flights)
+            values = [flight.get(key, math.nan) for flight in flights]
+            # A median of pass/fail flags says "yes" over 2 failures in 5: the share instead.
+            ours = statistics.fmean(values) if key == "success" else statistics.median(values)
             print(f"{experiment:<16} {label:<34} {paper:>14} {ours:>14.3f}")
     print(f"({len(seeds)} seeds; mocap noise 1 mm, latency 10 ms; errors from ground truth)")
 
