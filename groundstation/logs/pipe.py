@@ -51,6 +51,7 @@ from groundstation.logs.writer import (
     Rejections,
     UnwritableError,
     check_log_time,
+    check_topics,
     encode_json,
 )
 
@@ -94,9 +95,7 @@ class LogPipe:
         attachments: Sequence[Attachment],
         buffer_bytes: int = 32 << 20,
     ) -> None:
-        unknown = sorted({name for name in topics.values() if name not in schemas})
-        if unknown:
-            raise ValueError(f"topics name schemas that are not given: {', '.join(unknown)}")
+        check_topics(schemas, topics)
         self._numbers = {topic: number for number, topic in enumerate(topics)}
         self._buffer = bytearray()
         self._buffer_bytes = buffer_bytes

@@ -96,6 +96,13 @@ def encode_json(message: object) -> bytes:
     return data
 
 
+def check_topics(schemas: Mapping[str, object], topics: Mapping[str, str]) -> None:
+    """Raises ValueError if a topic names a schema that is not in ``schemas``."""
+    unknown = sorted({name for name in topics.values() if name not in schemas})
+    if unknown:
+        raise ValueError(f"topics name schemas that are not given: {', '.join(unknown)}")
+
+
 class Rejections:
     """Messages that could not be written: counted, and said once per topic."""
 
@@ -201,9 +208,7 @@ class FlightLogWriter:
         chunk_size: int = 256 * 1024,
         file: BinaryIO | None = None,
     ) -> None:
-        unknown = sorted({name for name in topics.values() if name not in schemas})
-        if unknown:
-            raise ValueError(f"topics name schemas that are not given: {', '.join(unknown)}")
+        check_topics(schemas, topics)
         self._schema_data = {
             name: json.dumps(schema, allow_nan=False, separators=(",", ":")).encode()
             for name, schema in schemas.items()
