@@ -1,7 +1,8 @@
 """Flight telemetry as log messages: tick reports and transitions → (topic, log time, JSON).
 
-:class:`TelemetryEncoder` runs in the recorder's thread, about a dozen messages per 120 Hz tick,
-so it only copies numbers into dicts (and solves one catenary per scene update). It never
+:class:`TelemetryEncoder` runs in the station's tick (the log sink's subscriber), about seven
+messages per 120 Hz tick, so it only copies numbers into dicts (and solves one catenary per
+scene update): ~65 µs a tick. It never
 raises on odd input and never emits NaN or infinity: a message or field it cannot fill with
 finite numbers is left out.
 
