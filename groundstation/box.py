@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from groundstation.constants import GRAVITY_M_S2
+from groundstation.types import is_frozen_vector
 
 FloatArray = NDArray[np.float64]
 
@@ -76,6 +77,10 @@ def _vector3(name: str, value: ArrayLike) -> FloatArray:
     Raises:
         ValueError: if ``value`` is not of shape (3,) or has a non-finite entry.
     """
+    if is_frozen_vector(value, 3):  # already read-only: only its finiteness to check
+        x, y, z = value.tolist()  # type: ignore[union-attr]
+        if math.isfinite(x) and math.isfinite(y) and math.isfinite(z):
+            return value  # type: ignore[return-value]
     vector = np.array(value, dtype=float)
     if vector.shape != (3,) or not np.all(np.isfinite(vector)):
         raise ValueError(f"{name} must be a finite 3-vector, got {value!r}")

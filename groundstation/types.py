@@ -17,10 +17,26 @@ BOX = "box"
 
 
 def vector(values: object, size: int = 3) -> np.ndarray:
-    """A read-only float array of ``size`` values."""
-    array = np.array(values, dtype=float).reshape(size)
+    """A read-only float array of ``size`` values (``values`` itself when it already is one
+    that owns its data: nothing can change it, so there is nothing to copy)."""
+    if is_frozen_vector(values, size):
+        return values  # type: ignore[return-value]
+    array = np.array(values, dtype=float)
+    if array.shape != (size,):
+        array = array.reshape(size).copy()  # its own data: a reshaped view has a base
     array.setflags(write=False)
     return array
+
+
+def is_frozen_vector(values: object, size: int) -> bool:
+    """Whether ``values`` is a read-only float64 array of shape (size,) that owns its data."""
+    return (
+        type(values) is np.ndarray
+        and values.dtype == np.float64
+        and values.shape == (size,)
+        and not values.flags.writeable
+        and values.base is None
+    )
 
 
 _ZERO = vector((0.0, 0.0, 0.0))

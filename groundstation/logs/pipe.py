@@ -191,6 +191,13 @@ class LogPipe:
             return False
         return True
 
+    def flush(self) -> None:
+        """Put as much of the buffer into the pipe as it takes now (never blocks): the buffer
+        goes otherwise only with a later tick's messages."""
+        if self._fd >= 0:
+            self._sent_s = time.monotonic()
+            self._send()
+
     def close(self, extra_metadata: Mapping[str, Mapping[str, str]] = {}) -> LogStats:
         """Send what is left and ``extra_metadata``; wait for the process to finish the file.
 

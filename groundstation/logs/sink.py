@@ -48,6 +48,10 @@ class LogSink:
         and a flight in real time keeps it empty)."""
         return self._pipe.pending
 
+    def flush(self) -> None:
+        """Send the pending bytes as far as the pipe takes them now (never blocks)."""
+        self._pipe.flush()
+
     def on_tick(self, report: TickReport) -> None:
         """Station tick subscriber: record the report (never blocks)."""
         try:

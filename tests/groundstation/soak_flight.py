@@ -15,6 +15,7 @@ import asyncio
 import ctypes
 import gc
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -54,6 +55,12 @@ def heap_in_use_bytes() -> int:
     return int(info.uordblks + info.hblkhd)
 
 
+def resident_bytes(process_id: int) -> int:
+    """Resident set size of another process (its heap cannot be asked from here)."""
+    with open(f"/proc/{process_id}/statm") as statm:
+        return int(statm.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+
 def main(hold_s: float, log_path: str) -> None:
     """Fly the hover with a ``hold_s`` hold, logging to ``log_path``; print the samples."""
     mission = load_mission(HOVER).mission
@@ -74,13 +81,19 @@ def main(hold_s: float, log_path: str) -> None:
 
     def sample(report: TickReport) -> None:
         if report.frame.time_s >= 60.0 * next_minute[0]:
-            # The station outpaces the log threads here (no real-time pacing): let them catch
-            # up, so the sample holds no backlog. (The writer's chunk in progress, up to a
-            # second of messages, is not waited for: ~0.1 MB that does not grow.)
+            # The station outpaces the log's process here (no real-time pacing): let the
+            # pipe take the station's buffer, so the sample holds no backlog. (What the log
+            # process holds is in its own heap, not measured here.)
+            sink.flush()
             while sink.pending:
                 time.sleep(0.01)
+                sink.flush()
             gc.collect()
-            line = {"minute": next_minute[0], "heap_bytes": heap_in_use_bytes()}
+            line = {
+                "minute": next_minute[0],
+                "heap_bytes": heap_in_use_bytes(),
+                "log_rss_bytes": resident_bytes(sink.log_process_id),
+            }
             print(json.dumps(line), flush=True)
             next_minute[0] += 1
 

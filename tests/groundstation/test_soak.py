@@ -1,8 +1,9 @@
 """Soak: half an hour of simulated hover leaves the station's memory flat.
 
 The real station (estimator, safety monitor, state machine, recorder, progress printer and the
-flight log sink and writer) flies 30 simulated minutes in the kinematic lab at 120 Hz, in a
-child process whose heap is sampled once a simulated minute (see ``soak_flight.py``). After a
+flight log's sink and process) flies 30 simulated minutes in the kinematic lab at 120 Hz, in a
+child process whose heap is sampled once a simulated minute (see ``soak_flight.py``), with the
+resident size of the process writing its log. After a
 5-minute warm-up the least-squares growth must stay under 0.05 MB a minute — the goal for a
 flight of hours; the per-tick metric lists the recorder used to keep grew it by ~0.5 MB a
 minute in a hover, and the MCAP writer's message indexes by ~0.1 MB.
@@ -64,5 +65,11 @@ def test_half_an_hour_of_hover_keeps_memory_flat(tmp_path: Path) -> None:
     assert end["dropped"] == 0
     assert len(samples) >= 30
     kept = [s for s in samples if s["minute"] >= WARM_UP_MIN]
-    growth = growth_mb_per_min([s["minute"] for s in kept], [s["heap_bytes"] for s in kept])
+    minutes = [s["minute"] for s in kept]
+    growth = growth_mb_per_min(minutes, [s["heap_bytes"] for s in kept])
     assert growth < GOAL_MB_PER_MIN, f"the heap grew {growth:.3f} MB per simulated minute"
+    log_growth = growth_mb_per_min(minutes, [s["log_rss_bytes"] for s in kept])
+    print(f"station heap {growth:.4f} MB/min, log process RSS {log_growth:.4f} MB/min")
+    assert log_growth < GOAL_MB_PER_MIN, (
+        f"the log process grew {log_growth:.3f} MB per simulated minute"
+    )
