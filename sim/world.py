@@ -55,7 +55,7 @@ class WorldSettings:
 
     physics_rate_hz: float = 500.0
     cable_segments: int = 16
-    solver_iterations: int = 15
+    solver_iterations: int = 30
 
 
 @dataclass(frozen=True, slots=True)

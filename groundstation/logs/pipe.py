@@ -107,8 +107,10 @@ class LogPipe:
         read_end, self._fd = os.pipe()
         try:
             with part.open("wb") as file:
+                resize = getattr(fcntl, "F_SETPIPE_SZ", None)  # Linux only
                 with contextlib.suppress(OSError):  # a smaller pipe: more buffering here
-                    fcntl.fcntl(self._fd, fcntl.F_SETPIPE_SZ, _PIPE_BYTES)
+                    if resize is not None:
+                        fcntl.fcntl(self._fd, resize, _PIPE_BYTES)
                 self._process = subprocess.Popen(
                     [sys.executable, "-m", __name__, str(read_end), str(file.fileno())],
                     pass_fds=(read_end, file.fileno()),

@@ -15,7 +15,6 @@ import asyncio
 import ctypes
 import gc
 import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -55,12 +54,6 @@ def heap_in_use_bytes() -> int:
     return int(info.uordblks + info.hblkhd)
 
 
-def resident_bytes(process_id: int) -> int:
-    """Resident set size of another process (its heap cannot be asked from here)."""
-    with open(f"/proc/{process_id}/statm") as statm:
-        return int(statm.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
-
-
 def main(hold_s: float, log_path: str) -> None:
     """Fly the hover with a ``hold_s`` hold, logging to ``log_path``; print the samples."""
     mission = load_mission(HOVER).mission
@@ -89,11 +82,7 @@ def main(hold_s: float, log_path: str) -> None:
                 time.sleep(0.01)
                 sink.flush()
             gc.collect()
-            line = {
-                "minute": next_minute[0],
-                "heap_bytes": heap_in_use_bytes(),
-                "log_rss_bytes": resident_bytes(sink.log_process_id),
-            }
+            line = {"minute": next_minute[0], "heap_bytes": heap_in_use_bytes()}
             print(json.dumps(line), flush=True)
             next_minute[0] += 1
 

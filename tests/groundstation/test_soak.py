@@ -2,8 +2,11 @@
 
 The real station (estimator, safety monitor, state machine, recorder, progress printer and the
 flight log's sink and process) flies 30 simulated minutes in the kinematic lab at 120 Hz, in a
-child process whose heap is sampled once a simulated minute (see ``soak_flight.py``), with the
-resident size of the process writing its log. After a
+child process whose heap is sampled once a simulated minute (see ``soak_flight.py``). The
+process writing the log is not sampled: unpaced, it runs a backlog that depends on the
+machine's load (its resident size grew 0.02 MB a minute here, 0.18 under a CPU hog); the
+writer's memory per chunk has its own test, and ``bench/soak.py`` samples both processes in
+real time. After a
 5-minute warm-up the least-squares growth must stay under 0.05 MB a minute — the goal for a
 flight of hours; the per-tick metric lists the recorder used to keep grew it by ~0.5 MB a
 minute in a hover, and the MCAP writer's message indexes by ~0.1 MB.
@@ -68,8 +71,3 @@ def test_half_an_hour_of_hover_keeps_memory_flat(tmp_path: Path) -> None:
     minutes = [s["minute"] for s in kept]
     growth = growth_mb_per_min(minutes, [s["heap_bytes"] for s in kept])
     assert growth < GOAL_MB_PER_MIN, f"the heap grew {growth:.3f} MB per simulated minute"
-    log_growth = growth_mb_per_min(minutes, [s["log_rss_bytes"] for s in kept])
-    print(f"station heap {growth:.4f} MB/min, log process RSS {log_growth:.4f} MB/min")
-    assert log_growth < GOAL_MB_PER_MIN, (
-        f"the log process grew {log_growth:.3f} MB per simulated minute"
-    )
