@@ -15,13 +15,12 @@ import argparse
 import sys
 from typing import TYPE_CHECKING
 
+from groundstation.cli import EXIT_BAD_INPUT
 from groundstation.mission import MissionError, load_mission
 from groundstation.output import say
 
 if TYPE_CHECKING:
     from groundstation.real_lab import RealLab
-
-EXIT_BAD_INPUT = 2
 
 
 def fly(args: argparse.Namespace) -> int:

@@ -38,7 +38,7 @@ import struct
 import subprocess
 import sys
 import time
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, BinaryIO
 
@@ -96,7 +96,8 @@ class LogPipe:
         buffer_bytes: int = 32 << 20,
     ) -> None:
         check_topics(schemas, topics)
-        self._numbers = {topic: number for number, topic in enumerate(topics)}
+        self._topics = tuple(topics)
+        self._numbers = {topic: number for number, topic in enumerate(self._topics)}
         self._buffer = bytearray()
         self._buffer_bytes = buffer_bytes
         self._dropped = 0
@@ -189,7 +190,7 @@ class LogPipe:
         try:
             encode_json(message)
         except UnwritableError as exc:
-            self._rejected.note(list(self._numbers)[number], str(exc))
+            self._rejected.note(self._topics[number], str(exc))
             return False
         return True
 
@@ -271,7 +272,7 @@ def _read_exactly(stream: BinaryIO, size: int) -> bytes | None:
     return data if data is not None and len(data) == size else None
 
 
-def _frames(stream: BinaryIO) -> Iterable[tuple[bytes, bytes]]:
+def _frames(stream: BinaryIO) -> Iterator[tuple[bytes, bytes]]:
     """The pipe's frames until it ends (a torn last frame is the end)."""
     while True:
         header = _read_exactly(stream, _FRAME.size)
@@ -294,7 +295,7 @@ def _submit_batch(writer: FlightLogWriter, topics: list[str], batch: bytes) -> N
 
 def serve(stream: BinaryIO, file: BinaryIO) -> LogStats | None:
     """Write the log the pipe ``stream`` carries into the opened ``.part`` ``file``."""
-    frames = iter(_frames(stream))
+    frames = _frames(stream)
     first = next(frames, None)
     if first is None or first[0] != OPEN:
         file.close()

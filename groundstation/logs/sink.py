@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import json
 import logging
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
-from groundstation.logs.messages import TelemetryEncoder
+from groundstation.logs.messages import Message, TelemetryEncoder
 from groundstation.logs.pipe import LogPipe
 from groundstation.logs.writer import LogStats
 from groundstation.metrics import FlightMetrics
@@ -54,27 +54,24 @@ class LogSink:
 
     def on_tick(self, report: TickReport) -> None:
         """Station tick subscriber: record the report (never blocks)."""
-        try:
-            messages = self._encoder.tick(report, report.box, report.contact, report.in_contact)
-        except Exception:
-            self._failed()
-            return
-        self._pipe.submit(messages)
+        self._record(
+            lambda: self._encoder.tick(report, report.box, report.contact, report.in_contact)
+        )
 
     def on_transition(self, transition: Transition) -> None:
         """Station transition subscriber: record it (never blocks)."""
+        self._record(lambda: self._encoder.transition(transition))
+
+    def _record(self, encode: Callable[[], list[Message]]) -> None:
+        """Send what ``encode`` makes; if it raises (a bug), say so once: the flight goes on."""
         try:
-            messages = self._encoder.transition(transition)
+            messages = encode()
         except Exception:
-            self._failed()
+            if not self.failed:
+                _LOG.exception("flight log: a report could not be encoded (the flight goes on)")
+            self.failed += 1
             return
         self._pipe.submit(messages)
-
-    def _failed(self) -> None:
-        """A report the encoder could not turn into messages: the flight goes on."""
-        if not self.failed:
-            _LOG.exception("flight log: a report could not be encoded (the flight goes on)")
-        self.failed += 1
 
     def close(
         self, metrics: FlightMetrics | None, extra: Mapping[str, Mapping[str, str]] = {}

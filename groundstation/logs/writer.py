@@ -16,8 +16,8 @@ that the main thread has finished and closes the file itself.
 
 The thread is not a daemon: the interpreter waits for it, so the file is finished before the
 process exits. The station's flight log runs this writer in a process of its own
-(:mod:`groundstation.logs.pipe`), which submits messages already decoded
-and checked by :func:`check_log_time` and :func:`encode_json`.
+(:mod:`groundstation.logs.pipe`), which submits the messages it decodes from the pipe,
+checked in the station by :func:`check_log_time` and :func:`encode_json`.
 """
 
 from __future__ import annotations
@@ -44,8 +44,8 @@ _LOG = logging.getLogger(__name__)
 _IDLE_S = 0.002
 """How long the thread sleeps when there is nothing to write (s)."""
 
-_Item = tuple[str, int, "Mapping[str, Any] | bytes"]
-"""A submitted message: topic, log time (ns), JSON object or its encoding."""
+_Item = tuple[str, int, Mapping[str, Any]]
+"""A submitted message: topic, log time (ns), JSON object."""
 
 _NOTHING = object()
 """Stands for an empty poll, so the flush timer is checked then too."""
@@ -269,7 +269,7 @@ class FlightLogWriter:
         """Messages submitted and not yet written."""
         return len(self._items)
 
-    def submit(self, topic: str, log_time_ns: int, message: Mapping[str, Any] | bytes) -> bool:
+    def submit(self, topic: str, log_time_ns: int, message: Mapping[str, Any]) -> bool:
         """Queue a message for writing; never blocks, never encodes.
 
         The message is encoded later, in the writer's thread: do not change it afterwards.
@@ -277,7 +277,7 @@ class FlightLogWriter:
         Args:
             topic: one of the writer's topics.
             log_time_ns: the message's log time (and publish time) (ns since the Unix epoch).
-            message: the JSON object to write, or what :func:`encode_json` made of it.
+            message: the JSON object to write.
 
         Returns:
             ``True`` if queued; ``False`` if the writer is closed or the queue is full (the
@@ -392,7 +392,7 @@ class FlightLogWriter:
         self,
         topic: str,
         log_time_ns: int,
-        message: Mapping[str, Any] | bytes,
+        message: Mapping[str, Any],
         channels: dict[str, int],
         schema_ids: dict[str, int],
     ) -> str | None:
@@ -412,7 +412,7 @@ class FlightLogWriter:
             channels[topic] = channel_id
         try:
             check_log_time(log_time_ns)
-            data = message if type(message) is bytes else encode_json(message)
+            data = encode_json(message)
         except UnwritableError as exc:
             return str(exc)
         self._writer.add_message(channel_id, log_time_ns, data, log_time_ns)
