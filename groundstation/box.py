@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from groundstation.constants import GRAVITY_M_S2
-from groundstation.types import is_frozen_vector
+from groundstation.types import Vector3, is_frozen_vector
 
 FloatArray = NDArray[np.float64]
 
@@ -50,10 +50,6 @@ class PathSample(Protocol):
 
 
 _HALF_PI = 0.5 * math.pi
-
-# Skew-symmetric matrices [e2]× and [e3]×: d/dφ Ry(φ) = Ry(φ)[e2]×, d/dψ Rz(ψ) = Rz(ψ)[e3]×.
-_HAT_E2 = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])
-_HAT_E3 = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
 
 
 def _checked(name: str, value: float, low: float, high: float, *, low_open: bool = False) -> float:
@@ -255,17 +251,54 @@ class BoxReference:
     tip_acceleration_rad_s2: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("position", "velocity", "acceleration"):
+        for name in _VECTOR_FIELDS:
             object.__setattr__(self, name, _vector3(name, getattr(self, name)))
-        for name in (
-            "yaw_rad",
-            "yaw_rate_rad_s",
-            "yaw_acceleration_rad_s2",
-            "tip_rad",
-            "tip_rate_rad_s",
-            "tip_acceleration_rad_s2",
-        ):
+        for name in _ANGLE_FIELDS:
             object.__setattr__(self, name, _checked(name, getattr(self, name), -math.inf, math.inf))
+
+    @classmethod
+    def of_floats(
+        cls, position: Vector3, velocity: Vector3, acceleration: Vector3, angles: BoxAngles
+    ) -> BoxReference:
+        """A reference from plain floats, as the tick's math makes them: one finiteness check
+        for all fifteen instead of the constructor's per-field validation.
+
+        Raises:
+            ValueError: if any of them is not finite.
+        """
+        values = (*position, *velocity, *acceleration, *angles)
+        if not math.isfinite(sum(values)):
+            raise ValueError(f"a box reference must be finite, got {values!r}")
+        reference = object.__new__(cls)
+        for name, vector in zip(_VECTOR_FIELDS, (position, velocity, acceleration), strict=True):
+            array = np.array(vector)
+            array.setflags(write=False)
+            object.__setattr__(reference, name, array)
+        for name, angle in zip(_ANGLE_FIELDS, angles, strict=True):
+            object.__setattr__(reference, name, float(angle))
+        return reference
+
+    def angles(self) -> BoxAngles:
+        """ψ, ψ̇, ψ̈, φ, φ̇, φ̈."""
+        return (
+            self.yaw_rad,
+            self.yaw_rate_rad_s,
+            self.yaw_acceleration_rad_s2,
+            self.tip_rad,
+            self.tip_rate_rad_s,
+            self.tip_acceleration_rad_s2,
+        )
+
+
+_VECTOR_FIELDS = ("position", "velocity", "acceleration")
+_ANGLE_FIELDS = (
+    "yaw_rad",
+    "yaw_rate_rad_s",
+    "yaw_acceleration_rad_s2",
+    "tip_rad",
+    "tip_rate_rad_s",
+    "tip_acceleration_rad_s2",
+)
 
 
 def reference_along(sample: PathSample) -> BoxReference:
@@ -313,33 +346,57 @@ def quad_targets(
     reference: BoxReference, offsets_b: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """:func:`quad_target` for several points at once: offsets (k, 3) → three (k, 3) arrays."""
-    yaw_rate, tip_rate = reference.yaw_rate_rad_s, reference.tip_rate_rad_s
-    rz, ry = _rot_z(reference.yaw_rad), _rot_y(reference.tip_rad)
-    rz_d, ry_d = rz @ _HAT_E3, ry @ _HAT_E2  # dRz/dψ, dRy/dφ
-    rz_dd, ry_dd = rz_d @ _HAT_E3, ry_d @ _HAT_E2  # d²Rz/dψ², d²Ry/dφ²
-    rotation = rz @ ry
-    rotation_dot = yaw_rate * rz_d @ ry + tip_rate * rz @ ry_d
-    rotation_ddot = (
-        yaw_rate**2 * rz_dd @ ry
-        + reference.yaw_acceleration_rad_s2 * rz_d @ ry
-        + 2.0 * yaw_rate * tip_rate * rz_d @ ry_d
-        + tip_rate**2 * rz @ ry_dd
-        + reference.tip_acceleration_rad_s2 * rz @ ry_d
+    angles = reference.angles()
+    origin = (reference.position, reference.velocity, reference.acceleration)
+    motions = [turning_point(angles, offset) for offset in np.asarray(offsets_b).tolist()]
+    return tuple(  # type: ignore[return-value]
+        base + np.array([motion[k] for motion in motions]) for k, base in enumerate(origin)
     )
-    return (
-        reference.position + offsets_b @ rotation.T,
-        reference.velocity + offsets_b @ rotation_dot.T,
-        reference.acceleration + offsets_b @ rotation_ddot.T,
+
+
+BoxAngles = tuple[float, float, float, float, float, float]
+"""ψ, ψ̇, ψ̈, φ, φ̇, φ̈ of a box reference (rad, rad/s, rad/s²)."""
+
+
+def turning_point(angles: BoxAngles, offset_b: Vector3) -> tuple[Vector3, Vector3, Vector3]:
+    """The rotation's part of eq. 9–11: ``R b``, ``Ṙ b`` and ``R̈ b`` for a point ``b`` of {b}
+    and ``R = Rz(ψ) Ry(φ)``, in plain floats (the tick's hot path: numpy's 3×3 products cost
+    more in overhead than this whole function).
+
+    With ``q = Ry(φ) b``: ``∂q/∂φ = (q_z, 0, −q_x)``, ``∂²q/∂φ² = −(q_x, 0, q_z)``; and for any
+    ``w = Rz(ψ) u``: ``∂w/∂ψ = (−w_y, w_x, 0)``, ``∂²w/∂ψ² = −(w_x, w_y, 0)``. Then
+    ``Ṙ b = ψ̇ ∂ψ(Rz q) + φ̇ Rz q_φ`` and
+    ``R̈ b = ψ̇² ∂ψψ(Rz q) + ψ̈ ∂ψ(Rz q) + 2 ψ̇ φ̇ ∂ψ(Rz q_φ) + φ̇² Rz q_φφ + φ̈ Rz q_φ``.
+    """
+    yaw, yaw_rate, yaw_acc, tip, tip_rate, tip_acc = angles
+    bx, by, bz = offset_b
+    cos_tip, sin_tip = math.cos(tip), math.sin(tip)
+    qx, qz = cos_tip * bx + sin_tip * bz, -sin_tip * bx + cos_tip * bz
+    cos_yaw, sin_yaw = math.cos(yaw), math.sin(yaw)
+    wx, wy = cos_yaw * qx - sin_yaw * by, sin_yaw * qx + cos_yaw * by  # Rz q (z: q_z)
+    dx, dy, dz = cos_yaw * qz, sin_yaw * qz, -qx  # Rz ∂q/∂φ
+    yaw_rate_sq, tip_rate_sq, cross = (
+        yaw_rate * yaw_rate,
+        tip_rate * tip_rate,
+        2.0 * yaw_rate * tip_rate,
     )
+    position = (wx, wy, qz)
+    velocity = (tip_rate * dx - yaw_rate * wy, yaw_rate * wx + tip_rate * dy, tip_rate * dz)
+    acceleration = (
+        -yaw_rate_sq * wx - yaw_acc * wy - cross * dy - tip_rate_sq * cos_yaw * qx + tip_acc * dx,
+        -yaw_rate_sq * wy + yaw_acc * wx + cross * dx - tip_rate_sq * sin_yaw * qx + tip_acc * dy,
+        -tip_rate_sq * qz + tip_acc * dz,
+    )
+    return position, velocity, acceleration
 
 
 def quad_positions(reference: BoxReference, offsets_b: FloatArray) -> FloatArray:
     """The positions of :func:`quad_targets` alone, the same numbers: offsets (k, 3) → (k, 3).
 
-    For checks that sample a whole plan (the mission's geofence): the derivatives would cost
-    them four times as much, for nothing.
+    For checks that sample a whole plan (the mission's geofence).
     """
-    return reference.position + offsets_b @ box_rotation(reference.yaw_rad, reference.tip_rad).T
+    turned = [turning_point(reference.angles(), offset)[0] for offset in offsets_b.tolist()]
+    return reference.position + np.array(turned)
 
 
 def pivot_point(box: BoxGeometry, position_com: ArrayLike, yaw_rad: float) -> FloatArray:

@@ -17,9 +17,8 @@ import numpy as np
 
 from groundstation.box import tilt_of
 from groundstation.constants import GRAVITY_M_S2
-from groundstation.types import BoxState, Pose, VehicleState, vector
+from groundstation.types import BoxState, Pose, Vector3, VehicleState, vector
 
-_E3 = np.array([0.0, 0.0, 1.0])
 _ZERO = vector((0.0, 0.0, 0.0))
 
 
@@ -27,11 +26,11 @@ _WEIGHTS: dict[tuple[bytes, int], np.ndarray] = {}
 
 
 def _derivative_weights(offsets_us: np.ndarray, degree: int) -> np.ndarray:
-    """Rows k = 0..degree: weights that give the k-th derivative at the last sample of the
-    least-squares polynomial fit through samples at these time offsets (µs, last = 0).
+    """Weights that give the ``degree``-th derivative at the last sample of the least-squares
+    polynomial fit of that degree through samples at these time offsets (µs, last = 0).
 
     Mocap frames come on a fixed grid, so the same few offset patterns recur: the fit is a
-    cached matrix product, not a solve per tick.
+    cached dot product, not a solve per tick.
     """
     key = (offsets_us.tobytes(), degree)
     weights = _WEIGHTS.get(key)
@@ -39,15 +38,16 @@ def _derivative_weights(offsets_us: np.ndarray, degree: int) -> np.ndarray:
         if len(_WEIGHTS) > 4096:
             _WEIGHTS.clear()
         basis = np.vander(offsets_us * 1e-6, degree + 1, increasing=True)
-        factorial = np.array([math.factorial(k) for k in range(degree + 1)])[:, None]
-        weights = _WEIGHTS[key] = np.linalg.pinv(basis) * factorial
+        weights = _WEIGHTS[key] = np.linalg.pinv(basis)[degree] * math.factorial(degree)
     return weights
 
 
-def _fit_derivatives(times: np.ndarray, values: np.ndarray, degree: int) -> np.ndarray:
-    """Derivatives at the last sample of a least-squares polynomial fit: rows 0..degree."""
-    offsets = np.rint((times - times[-1]) * 1e6)
-    return _derivative_weights(offsets, degree) @ values
+def _fit_derivative(offsets_us: np.ndarray, values: np.ndarray, degree: int) -> np.ndarray:
+    """The ``degree``-th derivative at the last sample of a least-squares polynomial fit of
+    that degree, as a read-only vector."""
+    derivative = _derivative_weights(offsets_us, degree) @ values
+    derivative.setflags(write=False)
+    return derivative
 
 
 class BodyTracker:
@@ -83,12 +83,13 @@ class BodyTracker:
         stale = int(times.searchsorted(time_s - self._acceleration_window_s))
         self._start += stale
         times, points = times[stale:], self._points[self._start : end]
+        # One set of offsets for both fits: the velocity's window is the newest part.
+        offsets = np.rint((times - time_s) * 1e6)
         recent = int(times.searchsorted(time_s - self._velocity_window_s))
         if len(times) - recent >= 2:
-            fit = _fit_derivatives(times[recent:], points[recent:], 1)
-            self.velocity = vector(fit[1])
+            self.velocity = _fit_derivative(offsets[recent:], points[recent:], 1)
         if len(times) >= 5:
-            self.acceleration = vector(_fit_derivatives(times, points, 2)[2])
+            self.acceleration = _fit_derivative(offsets, points, 2)
 
     def _make_room(self) -> None:
         """Move the window to the front of its arrays, doubling them when it fills half."""
@@ -123,13 +124,22 @@ class TensionEstimator:
         """Fold in one tick; a NaN thrust (unknown) leaves the estimate unchanged."""
         if tracker.pose is None or not math.isfinite(thrust_n):
             return
-        body_z = tracker.pose.rotation()[:, 2]
-        raw = self._mass * (tracker.acceleration + GRAVITY_M_S2 * _E3) - thrust_n * body_z
+        rows = tracker.pose.rotation_rows()
+        ax, ay, az = tracker.acceleration.tolist()
+        m = self._mass
+        raw = (
+            m * ax - thrust_n * rows[0][2],
+            m * ay - thrust_n * rows[1][2],
+            m * (az + GRAVITY_M_S2) - thrust_n * rows[2][2],
+        )
         if self.force_n is None or self._last_s is None:
-            self.force_n = raw
+            self.force_n = vector(raw)
         else:
             blend = min(1.0, (time_s - self._last_s) / self._tau)
-            self.force_n = self.force_n + blend * (raw - self.force_n)
+            fx, fy, fz = self.force_n.tolist()
+            self.force_n = vector(
+                (fx + blend * (raw[0] - fx), fy + blend * (raw[1] - fy), fz + blend * (raw[2] - fz))
+            )
         self._last_s = time_s
 
 
@@ -145,9 +155,9 @@ class BoxYaw:
         self.yaw_rad = initial_rad
 
     def update(self, pose: Pose) -> float:
-        rotation = pose.rotation()
-        axis = int(np.argmin(np.abs(rotation[2])))
-        heading = math.atan2(rotation[1, axis], rotation[0, axis])
+        first, second, third = pose.rotation_rows()
+        axis = min(range(3), key=lambda k: abs(third[k]))
+        heading = math.atan2(second[axis], first[axis])
         quarter = math.pi / 2
         turns = round((self.yaw_rad - heading) / quarter)
         self.yaw_rad = heading + turns * quarter
@@ -167,34 +177,38 @@ class SteadyTilt:
     """
 
     def __init__(self, frames: int = 60, moving_rad: float = math.radians(5.0)) -> None:
-        self._ups: deque[np.ndarray] = deque(maxlen=frames)
-        self._sum = np.zeros(3)
+        self._ups: deque[Vector3] = deque(maxlen=frames)
+        self._sum = (0.0, 0.0, 0.0)
         self._axis: int | None = None
         self._moving_cos = math.cos(moving_rad)
 
     def update(self, pose: Pose) -> None:
-        rotation = pose.rotation()
-        axis = int(np.argmax(np.abs(rotation[2])))
-        up = rotation[:, axis] * math.copysign(1.0, rotation[2, axis])
-        mean = self._sum / max(len(self._ups), 1)
-        moving = bool(self._ups) and float(up @ mean) < self._moving_cos * float(
-            np.linalg.norm(mean)
+        rows = pose.rotation_rows()
+        axis = max(range(3), key=lambda k: abs(rows[2][k]))
+        sign = math.copysign(1.0, rows[2][axis])
+        up = (rows[0][axis] * sign, rows[1][axis] * sign, rows[2][axis] * sign)
+        count = max(len(self._ups), 1)
+        mx, my, mz = (total / count for total in self._sum)
+        moving = bool(self._ups) and up[0] * mx + up[1] * my + up[2] * mz < (
+            self._moving_cos * math.sqrt(mx * mx + my * my + mz * mz)
         )
         if axis != self._axis or moving:
             self._ups.clear()
-            self._sum = np.zeros(3)
+            self._sum = (0.0, 0.0, 0.0)
             self._axis = axis
+        sx, sy, sz = self._sum
         if len(self._ups) == self._ups.maxlen:
-            self._sum -= self._ups[0]
+            ox, oy, oz = self._ups[0]
+            sx, sy, sz = sx - ox, sy - oy, sz - oz
         self._ups.append(up)
-        self._sum += up
+        self._sum = (sx + up[0], sy + up[1], sz + up[2])
 
     @property
     def tilt_rad(self) -> float:
         if len(self._ups) < self._ups.maxlen:  # type: ignore[operator]
             return math.nan
-        norm = float(np.linalg.norm(self._sum))
-        return math.acos(min(1.0, self._sum[2] / norm))
+        sx, sy, sz = self._sum
+        return math.acos(min(1.0, sz / math.sqrt(sx * sx + sy * sy + sz * sz)))
 
 
 def vehicle_state(tracker: BodyTracker, now_s: float) -> VehicleState | None:
@@ -219,7 +233,7 @@ def box_state(tracker: BodyTracker, yaw: BoxYaw, yaw_rate: float, now_s: float) 
         velocity=tracker.velocity,
         yaw_rad=yaw.yaw_rad,
         yaw_rate_rad_s=yaw_rate,
-        tilt_rad=tilt_of(tuple(tracker.pose.quaternion_xyzw)),
+        tilt_rad=tilt_of(tracker.pose.quaternion_xyzw.tolist()),
         age_s=tracker.age_s(now_s),
     )
 

@@ -417,11 +417,12 @@ class BoxRunner(StepRunner):
         self._path_time_s += dt
         sample = path.sample(self._path_time_s)
         desired = reference_along(sample)
-        self._desired = (np.array(sample.position), sample.yaw_rad)
+        self._desired = (sample.position, sample.yaw_rad)
         box = estimator.box(now_s)
         if box is None:
             return Command()
-        error = float(np.linalg.norm((desired.position - box.position)[:2]))
+        (wanted_x, wanted_y, _), (x, y, _) = desired.position.tolist(), box.position.tolist()
+        error = math.hypot(wanted_x - x, wanted_y - y)
         if error > SLIP_DISTANCE_M:
             self._desired = None
             self._retry_or_fail(now_s, estimator, f"the box stopped following ({error:.2f} m)")

@@ -25,6 +25,8 @@ from typing import TYPE_CHECKING, Literal, Protocol, TypeVar
 import numpy as np
 import numpy.typing as npt
 
+from groundstation.types import is_frozen_vector, vector
+
 if TYPE_CHECKING:
     from scipy.interpolate import CubicSpline
 
@@ -93,11 +95,16 @@ def _frozen_array(name: str, value: npt.ArrayLike, shape: tuple[int | None, ...]
         shape: Expected shape; ``None`` matches any length along that axis.
 
     Returns:
-        A new read-only float64 array.
+        A read-only float64 array: ``value`` itself when it already is one that owns its data.
 
     Raises:
         ValueError: If the shape does not match or an entry is not finite.
     """
+    # Already read-only and of its shape (the samples' arithmetic makes them so): only its
+    # finiteness to check, no copy.
+    frozen = len(shape) == 1 and shape[0] is not None and is_frozen_vector(value, shape[0])
+    if frozen and all(map(math.isfinite, value.tolist())):  # type: ignore[union-attr]
+        return value  # type: ignore[return-value]
     array = np.array(value, dtype=np.float64)
     if array.ndim != len(shape) or any(
         want is not None and got != want for got, want in zip(array.shape, shape, strict=True)
@@ -329,18 +336,26 @@ class Arc:
         theta = self.start_angle_rad + self.sweep_rad * s
         theta_dot = self.sweep_rad * s_dot
         theta_ddot = self.sweep_rad * s_ddot
-        cos_t, sin_t = math.cos(theta), math.sin(theta)
-        radial = np.array([cos_t, sin_t, 0.0])
-        tangent = np.array([-sin_t, cos_t, 0.0])
+        cos_t, sin_t = math.cos(theta), math.sin(theta)  # radial (cos, sin, 0)
         r = self.radius_m
         if self.yaw_rad is None:
             yaw = (theta + math.copysign(0.5 * math.pi, self.sweep_rad), theta_dot, theta_ddot)
         else:
             yaw = (self.yaw_rad, 0.0, 0.0)
+        cx, cy, cz = self.center.tolist()
+        speed, along, inward = r * theta_dot, r * theta_ddot, r * theta_dot * theta_dot
+        # The tangent is (−sin, cos, 0); its and the radial's zero z kept as products (their
+        # sign) so that these equal the vector arithmetic to the bit.
         return TrajectorySample(
-            self.center + r * radial,
-            (r * theta_dot) * tangent,
-            (r * theta_ddot) * tangent - (r * theta_dot * theta_dot) * radial,
+            vector((cx + r * cos_t, cy + r * sin_t, cz + r * 0.0)),
+            vector((speed * -sin_t, speed * cos_t, speed * 0.0)),
+            vector(
+                (
+                    along * -sin_t - inward * cos_t,
+                    along * cos_t - inward * sin_t,
+                    along * 0.0 - inward * 0.0,
+                )
+            ),
             *yaw,
         )
 

@@ -13,6 +13,8 @@ from enum import Enum
 import numpy as np
 
 VEHICLES = ("cf1", "cf2")
+Vector3 = tuple[float, float, float]
+"""A 3-vector as plain floats, for arithmetic inside one function of the tick."""
 BOX = "box"
 
 
@@ -57,13 +59,16 @@ class Pose:
 
     def rotation(self) -> np.ndarray:
         """The 3×3 rotation matrix body → world."""
+        return np.array(self.rotation_rows())
+
+    def rotation_rows(self) -> tuple[Vector3, Vector3, Vector3]:
+        """The rows of :meth:`rotation` as floats, for the tick's arithmetic on a few of them
+        (a numpy matrix costs more to build than the whole of such a use)."""
         x, y, z, w = self.quaternion_xyzw.tolist()
-        return np.array(
-            [
-                [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-            ]
+        return (
+            (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
+            (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
+            (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
         )
 
 

@@ -24,10 +24,10 @@ from groundstation.box import (
     ContactGeometry,
     contact_points,
     leg_directions,
-    quad_targets,
+    turning_point,
 )
 from groundstation.mission.schema import ControllerSpec
-from groundstation.types import BoxState, Setpoint, vector
+from groundstation.types import BoxState, Setpoint, Vector3, vector
 
 MAX_YAW_CORRECTION_RAD = 0.5
 MAX_SHIFT_M = 0.25
@@ -42,9 +42,6 @@ class Placement:
     acceleration: np.ndarray
 
 
-_HAT_E3 = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
-
-
 class Placer:
     """cf1's and cf2's places around a box (eq. 9–11 with world-fixed leg angles).
 
@@ -54,24 +51,32 @@ class Placer:
     """
 
     def __init__(self, box: BoxGeometry, contact: ContactGeometry) -> None:
-        self._points = np.array(contact_points(box, contact.height_m))
-        self._legs = contact.leg_length_m * np.array(leg_directions(contact))
+        self._points: list[Vector3] = np.array(contact_points(box, contact.height_m)).tolist()
+        legs = contact.leg_length_m * np.array(leg_directions(contact))
+        self._legs: list[Vector3] = legs.tolist()
 
     def places(self, reference: BoxReference) -> tuple[Placement, Placement]:
         """The two places for a box reference."""
-        p, v, a = quad_targets(reference, self._points)
-        c, s = math.cos(reference.yaw_rad), math.sin(reference.yaw_rad)
-        rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        rate, acceleration = reference.yaw_rate_rad_s, reference.yaw_acceleration_rad_s2
-        turn = rz @ _HAT_E3  # dRz/dψ
-        legs = self._legs
-        lp = legs @ rz.T
-        lv = rate * legs @ turn.T
-        la = legs @ (acceleration * turn + rate * rate * turn @ _HAT_E3).T
-        return (
-            Placement(p[0] + lp[0], v[0] + lv[0], a[0] + la[0]),
-            Placement(p[1] + lp[1], v[1] + lv[1], a[1] + la[1]),
+        angles = reference.angles()
+        heading = (*angles[:3], 0.0, 0.0, 0.0)  # the legs turn with the heading only
+        origin = (
+            reference.position.tolist(),
+            reference.velocity.tolist(),
+            reference.acceleration.tolist(),
         )
+        places = []
+        for point, leg in zip(self._points, self._legs, strict=True):
+            contact = turning_point(angles, point)
+            rising = turning_point(heading, leg)
+            places.append(
+                Placement(
+                    *(
+                        vector((o[0] + c[0] + r[0], o[1] + c[1] + r[1], o[2] + c[2] + r[2]))
+                        for o, c, r in zip(origin, contact, rising, strict=True)
+                    )
+                )
+            )
+        return places[0], places[1]
 
 
 class BoxController:
@@ -86,47 +91,55 @@ class BoxController:
     def __init__(
         self, gains: ControllerSpec, pull_stiffness_n_m: float, box_mass_kg: float
     ) -> None:
-        self._gains = gains
+        position = gains.box_position
+        self._kp, self._kv, self._ki = (
+            (float(g[0]), float(g[1])) for g in (position.kp, position.kv, position.ki)
+        )
+        # Anti-windup: the integral's force never exceeds its limit on any axis.
+        self._integral_limit = tuple(
+            position.integral_limit_n / ki if ki > 0 else 0.0 for ki in self._ki
+        )
+        self._yaw_gains = gains.box_yaw
         self._stiffness = pull_stiffness_n_m
         self._mass = box_mass_kg
-        self._integral = np.zeros(3)
+        self._integral = (0.0, 0.0)
 
     def reset(self) -> None:
         """Forget the integral (a new action)."""
-        self._integral = np.zeros(3)
+        self._integral = (0.0, 0.0)
 
     def correct(self, dt_s: float, desired: BoxReference, box: BoxState) -> BoxReference:
-        """The corrected reference to place the quads around."""
-        g = self._gains.box_position
-        error = desired.position - box.position
-        error[2] = 0.0
-        rate_error = desired.velocity - box.velocity
-        rate_error[2] = 0.0
-        ki = np.array(g.ki)
-        self._integral += error * dt_s
-        # Anti-windup: the integral's force never exceeds its limit on any axis.
-        limit = np.divide(g.integral_limit_n, ki, out=np.zeros(3), where=ki > 0)
-        self._integral = np.clip(self._integral, -limit, limit)
-        force = np.array(g.kp) * error + np.array(g.kv) * rate_error + ki * self._integral
-        force[:2] += self._mass * desired.acceleration[:2]
-        shift = force / self._stiffness
-        norm = float(np.linalg.norm(shift))
-        if norm > MAX_SHIFT_M:
-            shift *= MAX_SHIFT_M / norm
-        y = self._gains.box_yaw
+        """The corrected reference to place the quads around (horizontal: the floor holds the
+        box's height)."""
+        wanted, rate = desired.position.tolist(), desired.velocity.tolist()
+        measured, measured_rate = box.position.tolist(), box.velocity.tolist()
+        feedforward = desired.acceleration.tolist()
+        integral, shift = [], []
+        for axis in (0, 1):
+            error = wanted[axis] - measured[axis]
+            limit = self._integral_limit[axis]
+            summed = min(max(self._integral[axis] + error * dt_s, -limit), limit)
+            integral.append(summed)
+            force = (
+                self._kp[axis] * error
+                + self._kv[axis] * (rate[axis] - measured_rate[axis])
+                + self._ki[axis] * summed
+                + self._mass * feedforward[axis]
+            )
+            shift.append(force / self._stiffness)
+        self._integral = (integral[0], integral[1])
+        norm = math.hypot(shift[0], shift[1])
+        scale = MAX_SHIFT_M / norm if norm > MAX_SHIFT_M else 1.0
+        y = self._yaw_gains
         yaw_error = math.remainder(desired.yaw_rad - box.yaw_rad, 2 * math.pi)
         turn = y.kp * yaw_error + y.kv * (desired.yaw_rate_rad_s - box.yaw_rate_rad_s)
         turn = max(-MAX_YAW_CORRECTION_RAD, min(MAX_YAW_CORRECTION_RAD, turn))
-        return BoxReference(
-            position=desired.position + shift,
-            velocity=desired.velocity,
-            acceleration=desired.acceleration,
-            yaw_rad=desired.yaw_rad + turn,
-            yaw_rate_rad_s=desired.yaw_rate_rad_s,
-            yaw_acceleration_rad_s2=desired.yaw_acceleration_rad_s2,
-            tip_rad=desired.tip_rad,
-            tip_rate_rad_s=desired.tip_rate_rad_s,
-            tip_acceleration_rad_s2=desired.tip_acceleration_rad_s2,
+        angles = desired.angles()
+        return BoxReference.of_floats(
+            (wanted[0] + shift[0] * scale, wanted[1] + shift[1] * scale, wanted[2]),
+            rate,
+            feedforward,
+            (angles[0] + turn, *angles[1:]),
         )
 
 

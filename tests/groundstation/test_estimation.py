@@ -16,7 +16,6 @@ from groundstation.estimation import (
     Estimator,
     SteadyTilt,
     TensionEstimator,
-    _fit_derivatives,
 )
 from groundstation.state_machine import tip_since
 from groundstation.types import Pose, vector
@@ -50,9 +49,17 @@ def test_tracker_copes_with_dropped_frames() -> None:
     assert tracker.age_s(1.5) == pytest.approx(1.5 - 117 / RATE)
 
 
+def fitted_derivative(times: np.ndarray, points: np.ndarray, degree: int) -> np.ndarray:
+    """The ``degree``-th derivative at the last sample of the least-squares polynomial fit,
+    solved afresh (times as the tracker rounds them, to the µs)."""
+    offsets = np.rint((times - times[-1]) * 1e6) * 1e-6
+    coefficients = np.linalg.lstsq(np.vander(offsets, degree + 1, increasing=True), points)[0]
+    return coefficients[degree] * math.factorial(degree)
+
+
 class DequeTracker:
-    """The tracker as it was before its samples moved into preallocated arrays: deques made
-    into arrays every tick. The reference the fast one must equal, bit for bit."""
+    """The tracker as it was before its samples moved into preallocated arrays and its fits
+    into cached weights: deques made into arrays and a least-squares solve every tick."""
 
     def __init__(self) -> None:
         self.times: deque[float] = deque()
@@ -68,9 +75,9 @@ class DequeTracker:
         times, points = np.array(self.times), np.array(self.points)
         recent = int(np.searchsorted(times, time_s - 0.05))
         if len(times) - recent >= 2:
-            self.velocity = _fit_derivatives(times[recent:], points[recent:], 1)[1]
+            self.velocity = fitted_derivative(times[recent:], points[recent:], 1)
         if len(times) >= 5:
-            self.acceleration = _fit_derivatives(times, points, 2)[2]
+            self.acceleration = fitted_derivative(times, points, 2)
 
 
 @pytest.mark.parametrize("rate_hz", [100.0, 120.0, 360.0, 1000.0])
@@ -84,8 +91,11 @@ def test_tracker_equals_the_deque_tracker_through_dropouts_and_gaps(rate_hz: flo
         position = np.array([math.sin(t), 0.3 * t, 1.0]) + rng.normal(0.0, 0.001, 3)
         fast.update(t, Pose(vector(position), vector((0.0, 0.0, 0.0, 1.0), 4)))
         reference.update(t, position)
-        assert np.array_equal(fast.velocity, reference.velocity), k
-        assert np.array_equal(fast.acceleration, reference.acceleration), k
+        # The same fit by another route (a cached pseudo-inverse row against a fresh solve):
+        # measured at most 4e-13 m/s and 1.2e-10 m/s² (the noise's acceleration at 1 kHz
+        # reaches 1000 m/s²), so this holds it to rounding.
+        np.testing.assert_allclose(fast.velocity, reference.velocity, rtol=0, atol=1e-11)
+        np.testing.assert_allclose(fast.acceleration, reference.acceleration, rtol=0, atol=1e-9)
 
 
 def test_box_yaw_is_continuous_and_survives_a_roll() -> None:
