@@ -93,16 +93,20 @@ def log_is_readable(log: Path) -> str:
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-@pytest.mark.parametrize("after_s", [0.0, 0.4], ids=["at-once", "while-importing"])
+@pytest.mark.parametrize("importing", [False, True], ids=["at-once", "while-importing"])
 def test_an_early_signal_exits_130_with_one_line(
-    sig: int, after_s: float, commands: list[Command], tmp_path: Path
+    sig: int, importing: bool, commands: list[Command], tmp_path: Path
 ) -> None:
     # Before: a KeyboardInterrupt traceback and death by SIGINT (-2), or -15 and no line.
     log = tmp_path / "early.mcap"
     fly = Command("fly", "missions/hover.yaml", "--headless", "--log", str(log))
     commands.append(fly)
     fly.wait_until_handled()
-    time.sleep(after_s)  # the heavy imports (pydantic, PyBullet) take longer than this
+    if importing:
+        # The first line comes once the mission is loaded, before the flight's heavy imports
+        # (the station, PyBullet) and the lab's building: a sleep of a fixed time stopped
+        # hitting them once start-up got faster.
+        fly.wait_for_line("flying")
     code, out, err = fly.signal(sig)
     name = signal.Signals(sig).name
     assert code == 130, out + err
