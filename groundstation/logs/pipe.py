@@ -21,7 +21,7 @@ The ``.part`` file is created by the station (an unwritable path fails there, at
 handed to the process. If the pipe ends without ``CLOSE`` — the station was killed — the
 process writes everything that reached the pipe, makes it durable and leaves the ``.part``
 file for ``catenary log recover``: a SIGKILL loses only what was still in the station's buffer
-(under 8 kB or 0.1 s of messages, against a second for a writer in the station's process).
+(under 64 kB or 0.1 s of messages, against a second for a writer in the station's process).
 The process runs in a session of its own, so a Ctrl-C at the terminal or a signal to the
 station's process group does not stop it before it has written what it got.
 """
@@ -59,7 +59,10 @@ OPEN, BATCH, CLOSE = b"O", b"B", b"C"
 _FRAME = struct.Struct("<cI")
 _ENCODE = msgspec.json.Encoder().encode
 _DECODE = msgspec.json.Decoder().decode
-_SEND_BYTES = 8192
+_SEND_BYTES = 65536
+"""Bytes gathered before a send: each write wakes the log process on the other core, which
+costs the station more than the copy (at 8 kB, 15 % of its own time in a profile of the
+drag)."""
 _SEND_PERIOD_S = 0.1
 """The buffer goes into the pipe once it holds this much, or this long after the last send:
 a system call every few ticks rather than every tick."""
