@@ -7,7 +7,9 @@ run the paper's interaction states (§III):
 - FREE: fly the free catenary to the approach pose behind the box — cable across the box's
   heading, its lowest point just above the contact height, on the side opposite the motion;
 - INITIAL_CONTACT: close in until the legs are straight at the contact angles, the cable
-  pressed on the rear face (checked from geometry and the estimated cable tension);
+  pressed on the rear face (checked from geometry and the estimated cable tension): first
+  level, until the quads are just past the rear face and the cable's loop meets it at the
+  contact height, then in to the contact places;
 - ACTION: track the drag path with the box controller, or tip the box over its front edge.
 
 A box that stops following (the cable slipped off) sends the step back to FREE for a bounded
@@ -46,7 +48,12 @@ from groundstation.trajectories import TipProfile, time_scaling
 from groundstation.types import VEHICLES, Setpoint, vector
 
 APPROACH_SPEED_M_S = 0.3
-CONTACT_DURATION_S = 3.0
+APPROACH_CLEARANCE_M = 0.2
+"""How far behind the box's rear face the approach ends (beyond the box's half length)."""
+PAST_FACE_M = 0.03
+"""How far past the rear face the quads close in level before they go to their places."""
+REACH_FACE_S = 1.2
+CONTACT_DURATION_S = 2.0
 SETTLE_S = 0.4
 SLIP_DISTANCE_M = 0.3
 ENGAGED_TENSION_N = 0.03
@@ -307,6 +314,7 @@ class BoxRunner(StepRunner):
         self._face_pivot: np.ndarray | None = None
         self._face_start_rotation = np.eye(3)
         self._wanted_tip_rad = 0.0
+        self._closing_in = False
         gains = flight.mission.controller
         self._controller = BoxController(gains, 3.0, flight.mission.box.mass_kg)
         self._feedforward = 1.0 if gains.tension_feedforward else 0.0
@@ -330,7 +338,7 @@ class BoxRunner(StepRunner):
         heading = self._heading()
         c = self.contact
         back = c.leg_length_m * math.cos(c.gamma_rad) * math.cos(c.alpha_rad)
-        back += self.flight.box.length_m / 2.0 + 0.2
+        back += self.flight.box.length_m / 2.0 + APPROACH_CLEARANCE_M
         behind = back * np.array([math.cos(heading), math.sin(heading), 0.0])
         span = float(np.hypot(*(action[1] - action[0])[:2]))
         sag = sag_profile(
@@ -355,8 +363,22 @@ class BoxRunner(StepRunner):
         self._enter(now_s, State.FREE, reason, warning)
 
     def _contact(self, now_s: float) -> None:
-        goal = (self._action[0].position, self._action[1].position)
-        self._segment = _Segment(self._segment.goal, goal, now_s, CONTACT_DURATION_S)
+        """Close in: level to just past the rear face, then to the contact places.
+
+        The cable's loop hangs under the quads, its lowest point just above the contact height
+        at the approach height. Closing in on a straight line from there lowers the loop with
+        the quads, and it met the face 2 cm above the floor whatever the contact height: a
+        roll pulled there slid the box instead of tipping it (3 of 8 seeds of
+        drag_then_roll). Level until the quads are past the face, the loop meets the face at
+        its height; going in to the places from there tightens the legs around it.
+        """
+        start = self._segment.goal
+        heading = self._heading()
+        travel = self.flight.box.length_m / 2.0 + APPROACH_CLEARANCE_M + PAST_FACE_M
+        ahead = travel * np.array([math.cos(heading), math.sin(heading), 0.0])
+        past_face = (start[0] + ahead, start[1] + ahead)
+        self._segment = _Segment(start, past_face, now_s, REACH_FACE_S)
+        self._closing_in = True
         self._enter(now_s, State.INITIAL_CONTACT, "closing in on the rear face")
 
     def _engaged(self, estimator: Estimator) -> tuple[bool, str]:
@@ -396,6 +418,10 @@ class BoxRunner(StepRunner):
                 self._contact(now_s)
             return Command(self._segment.setpoints(now_s))
         if self.state is State.INITIAL_CONTACT:
+            if self._closing_in and self._segment.done(now_s):
+                goal = (self._action[0].position, self._action[1].position)
+                self._segment = _Segment(self._segment.goal, goal, now_s, CONTACT_DURATION_S)
+                self._closing_in = False
             if self._segment.done(now_s):
                 engaged, words = self._engaged(estimator)
                 if engaged:

@@ -235,12 +235,19 @@ def test_hold_during_a_drag_freezes_the_box_and_resumes_along_the_path() -> None
     held = flight.reports[first : last + 1]
     assert all(r.action == "drag" and r.state == "action" for r in held)
 
-    # The quads and the box stop where they were (the path would have taken them 0.4 m on).
-    # Measured: cf1, caught at 0.36 m/s by the box controller, brakes within 6.6 cm and rests
-    # within 2.5 cm of where it was held; the box coasts 3.6 cm at most.
+    # The quads and the box stop where they were (the path would have taken them 0.4 m on):
+    # the reference freezes, and the quads come to rest at the places it puts them, which
+    # are where they were but for the tracking error of that instant (the cable's pull puts
+    # the quads 2-10 cm off their places while dragging). Measured: cf1, caught at 0.34 m/s
+    # 5.6 cm ahead of its place, brakes within 5.8 cm and rests 1 cm from its place.
     drift = excursions(flight, first, last)
     assert drift.max() < 0.08
-    assert drift[-RATE_HZ:].max() < 0.03
+    held_places = np.array([held[0].setpoints[name].position for name in VEHICLES])
+    assert all(np.array_equal(r.setpoints[n].position, held_places[i])
+               for r in held for i, n in enumerate(VEHICLES))  # fmt: skip
+    rest = np.array([quad_positions(t) for t in flight.truths[last - RATE_HZ : last + 1]])
+    assert np.linalg.norm(rest - held_places, axis=2).max() < 0.03
+    assert np.linalg.norm(held_places - quad_positions(flight.truths[first]), axis=1).max() < 0.08
     assert_still(flight, last)
     at_hold = flight.truths[first]
     box_drift = [

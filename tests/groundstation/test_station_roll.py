@@ -47,6 +47,29 @@ def test_a_roll_on_a_slippery_floor_is_stopped_when_the_box_slides(tmp_path: Pat
     assert max(heights(flight.truth)) < ON_FLOOR_M
 
 
+@pytest.mark.parametrize("seed", [2, 5])
+def test_the_roll_after_a_drag_starts_with_the_cable_at_its_contact_height(seed: int) -> None:
+    # Before: closing in on a straight line from the approach lowered the cable's loop with
+    # the quads, so it met the rear face 2.3 cm above the floor instead of at 12 cm; pulled
+    # there, the box slid on these seeds and the roll was stopped.
+    mission = load_mission(MISSIONS / "drag_then_roll.yaml").mission
+    roll = mission.plan[3]
+    assert roll.action == "roll"
+    height = roll.contact.height_m
+    box_height = mission.box.size_m[2]
+    heights_at_start: list[float] = []
+
+    def note_action(flight: Flight, report: TickReport, truth: Truth) -> None:
+        if report.action == "roll" and report.state == "action" and flight.once("action"):
+            heights_at_start.extend(float(c.position[2]) for c in truth.contacts)
+
+    flight = Flight(mission, seed=seed, during=note_action)
+    assert heights_at_start, "the cable touched the box nowhere when the roll began"
+    assert height - 0.04 <= min(heights_at_start)
+    assert max(heights_at_start) < box_height - 0.01  # on the rear face, not over its top
+    assert flight.result.outcome is Outcome.COMPLETED, flight.result.reason
+
+
 def test_the_reported_tip_is_the_boxs_rotation_about_its_pivot_edge() -> None:
     start: dict[str, np.ndarray] = {}
     reported: list[tuple[float, float]] = []

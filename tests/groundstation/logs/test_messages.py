@@ -41,7 +41,7 @@ from groundstation.types import (
 
 MISSIONS = Path(__file__).resolve().parents[3] / "missions"
 FOXGLOVE_TOPICS = {"/tf", "/scene", "/log"}
-FLIGHT_S = 11.0
+FLIGHT_S = 12.0
 RATE_HZ = 120.0
 
 Message = tuple[str, int, dict[str, Any]]
@@ -245,7 +245,8 @@ def test_the_parser_check_catches_what_foxglove_rejects() -> None:
 
 
 class _Flight:
-    """The semicircle drag flown for 11 s, then stopped; every tick and transition encoded."""
+    """The semicircle drag flown for 12 s (into the drag), then stopped; every tick and
+    transition encoded."""
 
     def __init__(self) -> None:
         self.mission = _mission("drag_semicircle")
