@@ -49,8 +49,8 @@ class WorldSettings:
         solver_iterations: contact solver iterations per step (joints need none). The
             cable's contacts converge in 6–10, but the box's pivot edge needs more when it
             is rolled: with 15 the drag-then-roll slid instead of tipping on 4 of 8 seeds
-            (3 of 8 with 30), and a residual threshold of 1e-4 nearly doubled the drag's yaw
-            error.
+            (3 of 8 with 30, both before the box steps closed in level), and a residual
+            threshold of 1e-4 nearly doubled the drag's yaw error.
     """
 
     physics_rate_hz: float = 500.0
