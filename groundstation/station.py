@@ -617,7 +617,7 @@ class Station:
             status = statuses.get(name)
             flying = status is not None and status.flying
             tensions[name] = (
-                math.nan if force is None or not flying else float(np.linalg.norm(force))
+                math.nan if force is None or not flying else math.hypot(*force.tolist())
             )
         return tensions
 

@@ -157,6 +157,9 @@ def placement_setpoints(
     ):
         acceleration = place.acceleration
         if force is not None:
-            acceleration = acceleration - feedforward_share * force / mass
-        result[name] = Setpoint(place.position, place.velocity, vector(acceleration), yaw_rad)
+            a, f = acceleration.tolist(), force.tolist()
+            acceleration = vector(
+                [a[k] - feedforward_share * f[k] / mass for k in range(3)]  # a −= share F / m
+            )
+        result[name] = Setpoint(place.position, place.velocity, acceleration, yaw_rad)
     return result
