@@ -338,7 +338,7 @@ class BoxRunner(StepRunner):
         heading = self._heading()
         c = self.contact
         back = c.leg_length_m * math.cos(c.gamma_rad) * math.cos(c.alpha_rad)
-        back += self.flight.box.length_m / 2.0 + APPROACH_CLEARANCE_M
+        back += self._approach_to_face_m()
         behind = back * np.array([math.cos(heading), math.sin(heading), 0.0])
         span = float(np.hypot(*(action[1] - action[0])[:2]))
         sag = sag_profile(
@@ -346,6 +346,10 @@ class BoxRunner(StepRunner):
         ).sag_m
         height = c.height_m + 0.03 + sag
         return tuple(np.array([p[0], p[1], height]) - behind for p in action)  # type: ignore[return-value]
+
+    def _approach_to_face_m(self) -> float:
+        """How far the approach pose is behind the box's rear face, along its heading."""
+        return self.flight.box.length_m / 2.0 + APPROACH_CLEARANCE_M
 
     # --- states --------------------------------------------------------------------------
 
@@ -374,7 +378,7 @@ class BoxRunner(StepRunner):
         """
         start = self._segment.goal
         heading = self._heading()
-        travel = self.flight.box.length_m / 2.0 + APPROACH_CLEARANCE_M + PAST_FACE_M
+        travel = self._approach_to_face_m() + PAST_FACE_M
         ahead = travel * np.array([math.cos(heading), math.sin(heading), 0.0])
         past_face = (start[0] + ahead, start[1] + ahead)
         self._segment = _Segment(start, past_face, now_s, REACH_FACE_S)

@@ -51,9 +51,10 @@ class Placer:
     """
 
     def __init__(self, box: BoxGeometry, contact: ContactGeometry) -> None:
-        self._points: list[Vector3] = np.array(contact_points(box, contact.height_m)).tolist()
+        points = np.array(contact_points(box, contact.height_m))
         legs = contact.leg_length_m * np.array(leg_directions(contact))
-        self._legs: list[Vector3] = legs.tolist()
+        self._points: list[Vector3] = [(x, y, z) for x, y, z in points.tolist()]
+        self._legs: list[Vector3] = [(x, y, z) for x, y, z in legs.tolist()]
 
     def places(self, reference: BoxReference) -> tuple[Placement, Placement]:
         """The two places for a box reference."""
