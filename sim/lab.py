@@ -18,10 +18,17 @@ seed and command sequence.
 
 Physics: 500 Hz (the firmware's attitude-loop rate), so each quad's controller runs once per
 step, and mocap frames are interpolated to their exact capture times.
+
+At rest: once both quads' motors are off and every body has been still for a while (landed,
+or waiting to take off), ``step_to_next_frame`` stops calling the solver and keeps the world as
+it is, while the firmware and the mocap go on, until a motor starts. Lying still, the cable's
+38 floor contacts cost the solver ~0.4 ms a step for nothing; the lab assumes nothing but its
+quads pushes the world (a test that pushes a body itself steps with ``_physics_step``).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,6 +44,13 @@ from sim.onboard import Actuation, BodyState, Firmware, FirmwareStatus, FullStat
 from sim.world import CABLE_RADIUS_M, QUAD_HALF_HEIGHT_M, World, WorldSettings, build_world
 
 VEHICLES = ("cf1", "cf2")
+REST_SPEED_M_S = 1e-3
+"""Every body slower than this (and :data:`REST_SPIN_RAD_S`) counts as still; bodies lying on
+the floor jitter at ~3e-5 m/s and ~1e-3 rad/s in the solver."""
+REST_SPIN_RAD_S = 1e-2
+REST_STEPS = 25
+"""Steps still in a row, motors off, before the world is taken to be at rest (0.05 s at 500 Hz:
+a body let go from rest is faster than :data:`REST_SPEED_M_S` after one step)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -195,6 +209,9 @@ class SimLab:
         self.world: World = build_world(mission, self.profiles, points, settings, box_pose)
         self._dt = 1.0 / settings.physics_rate_hz
         self._steps = 0
+        self._still_steps = 0
+        self.rest_steps = 0
+        """Physics steps skipped because the world was at rest (see the module's docstring)."""
         self._firmware = tuple(
             Firmware(
                 profile, requires_arming=profile.requires_arming, rate_hz=settings.physics_rate_hz
@@ -264,7 +281,7 @@ class SimLab:
     def step_to_next_frame(self) -> MocapFrame:
         """Run physics and firmware to the next mocap capture time; return that frame."""
         while not self.mocap.frame_due(self.time_s):
-            self._physics_step()
+            self._physics_step(may_rest=True)
         return self.mocap.capture()
 
     def run_for(self, duration_s: float) -> MocapFrame:
@@ -327,22 +344,25 @@ class SimLab:
         cf2 = BodyState(link[0], link[6], link[1], rotate_into_body(link[1], link[7]))
         return cf1, cf2
 
-    def _physics_step(self) -> None:
+    def _physics_step(self, *, may_rest: bool = False) -> None:
         """One physics step: each quad's firmware, its thrust and torques, then the solver.
 
         This is the simulator's inner loop (500 times per simulated second): plain floats,
-        no numpy, each body's state read once per step.
+        no numpy, each body's state read once per step. With ``may_rest``, a world at rest
+        with the motors off is left as it is (the solver is not called).
         """
         client, robot = self.world.client, self.world.robot
         now = self.time_s
         world_frame = pybullet.WORLD_FRAME
         links = (-1, self.world.cf2_link)
+        motors_on = False
         for index in (0, 1):
             state = self._states[index]
             actuation = self._firmware[index].step(state, now)
             self._actuation[index] = actuation
             if not actuation.motors_on:
                 continue
+            motors_on = True
             x, y, z, w = q = state.quaternion_xyzw
             thrust = actuation.thrust_n
             force = (2.0 * (x * z + w * y) * thrust, 2.0 * (y * z - w * x) * thrust,
@@ -351,12 +371,39 @@ class SimLab:
             link = links[index]
             pybullet.applyExternalForce(robot, link, force, state.position, world_frame, client)
             pybullet.applyExternalTorque(robot, link, torque, world_frame, client)
+        if motors_on:
+            self._still_steps = 0
+        elif may_rest and self._still_steps >= REST_STEPS:
+            self.rest_steps += 1
+            self._advance()
+            return
         pybullet.stepSimulation(client)
-        self._steps += 1
         self._states = self._read_states()
-        # Mocap interpolates between the two steps around each capture time: record only those.
+        if not motors_on:
+            self._still_steps = self._still_steps + 1 if self._all_still() else 0
+        self._advance()
+
+    def _advance(self) -> None:
+        """The clock one step on; mocap interpolates between the two steps around each
+        capture time, so the poses are recorded only there."""
+        self._steps += 1
         if self.time_s >= self.mocap.next_frame_time_s - self.mocap.latency_s - self._dt:
             self.mocap.record(self.time_s, self._poses())
+
+    def _all_still(self) -> bool:
+        """Whether every body (both quads, each cable segment, the box) moves slower than
+        :data:`REST_SPEED_M_S` and turns slower than :data:`REST_SPIN_RAD_S`."""
+        client, robot, n = self.world.client, self.world.robot, self.world.segments
+        motions = [
+            pybullet.getBaseVelocity(robot, client),
+            pybullet.getBaseVelocity(self.world.box, client),
+        ]
+        links = pybullet.getLinkStates(robot, list(range(n + 1)), 1, 0, client)
+        motions.extend((link[6], link[7]) for link in links)
+        return all(
+            math.hypot(*velocity) < REST_SPEED_M_S and math.hypot(*spin) < REST_SPIN_RAD_S
+            for velocity, spin in motions
+        )
 
     def _poses(self) -> dict[str, BodyPose]:
         cf1, cf2 = self._states

@@ -182,3 +182,63 @@ def test_cable_force_on_each_end_and_contacts_are_reported(build_lab) -> None:
     assert truth.contacts == ()  # the box is far away
     with pytest.raises(KeyError, match="no vehicle 'cf3'"):
         lab.vehicle("cf3")
+
+
+def test_a_world_at_rest_is_kept_as_it_is_and_matches_the_solver(build_lab) -> None:
+    """Motors off, everything still: the lab stops calling the solver, and where it leaves
+    the bodies is where the solver keeps them (within its creep)."""
+    resting, solved = build_lab(make_mission()), build_lab(make_mission())
+    resting.run_for(2.0)
+    for _ in range(resting._steps):
+        solved._physics_step()
+    assert resting.rest_steps > 0.8 * resting._steps
+    assert solved.rest_steps == 0
+    assert resting.time_s == solved.time_s
+    a, b = resting.truth(), solved.truth()
+    # The solver's creep over the 2 s (the box turns at ~2.5e-5 rad/s on its own) is 2e-5 m.
+    assert np.abs(a.cable_points - b.cable_points).max() < 1e-4
+    assert np.abs(a.box.position - b.box.position).max() < 1e-4
+    for name in ("cf1", "cf2"):
+        assert np.abs(a.vehicles[name].position - b.vehicles[name].position).max() < 1e-4
+    # Frames keep coming at rest, their poses those of the still world.
+    frame = resting.step_to_next_frame()
+    assert frame.time_s == pytest.approx(resting.time_s, abs=resting._dt)
+    assert np.abs(np.subtract(frame.poses["box"].position, a.box.position)).max() < 1e-12
+
+
+def test_a_world_at_rest_wakes_when_a_motor_starts(build_lab) -> None:
+    lab = build_lab(make_mission())
+    lab.run_for(1.0)
+    resting = lab.rest_steps
+    assert resting > 0
+    for name in ("cf1", "cf2"):
+        lab.vehicle(name).arm()
+        assert lab.vehicle(name).takeoff(0.5, 2.0)
+    lab.run_for(2.5)
+    assert lab.rest_steps == resting  # the solver ran every step the motors were on
+    for name in ("cf1", "cf2"):
+        assert lab.truth().vehicles[name].position[2] == pytest.approx(0.5, abs=0.03)
+
+
+def test_the_solver_runs_while_anything_moves(build_lab) -> None:
+    """The watchdog cuts the motors in flight: the quads fall, the cable whips and rolls on
+    the floor for seconds. The lab rests only once everything has stopped, and a frame it
+    rested through shows the world exactly as the frame before."""
+    lab = flying_lab(build_lab)
+    before, rested, moved_fast, steps = lab.truth(), 0, 0, lab._steps
+    while lab.time_s < 12.0:  # no setpoints: level out, lock, fall, settle
+        lab.step_to_next_frame()
+        truth = lab.truth()
+        moved = max(
+            np.abs(truth.cable_points - before.cable_points).max(),
+            np.abs(truth.box.position - before.box.position).max(),
+        )
+        if lab.rest_steps - rested == lab._steps - steps:  # rested the whole frame
+            assert moved == 0.0
+        if moved > 1e-3 and not lab.vehicle("cf1").status.flying:  # > 0.1 m/s, motors off
+            moved_fast += 1
+            assert lab.rest_steps == rested
+        before, rested, steps = truth, lab.rest_steps, lab._steps
+    assert moved_fast > 10
+    assert lab.rest_steps > 0
+    assert max(v.position[2] for v in lab.truth().vehicles.values()) < 0.03
