@@ -70,9 +70,9 @@ class SimFleet(FleetDriver):
                 continue
             self._lab.vehicle(name).send_full_state(
                 FullState(
-                    tuple(float(v) for v in sp.position),
-                    tuple(float(v) for v in sp.velocity),
-                    tuple(float(v) for v in sp.acceleration),
+                    tuple(sp.position.tolist()),
+                    tuple(sp.velocity.tolist()),
+                    tuple(sp.acceleration.tolist()),
                     float(sp.yaw_rad),
                     float(sp.yaw_rate_rad_s),
                 )

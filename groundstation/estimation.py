@@ -50,6 +50,32 @@ def _fit_derivative(offsets_us: np.ndarray, values: np.ndarray, degree: int) -> 
     return derivative
 
 
+_BOTH: dict[tuple[bytes, int], np.ndarray] = {}
+
+
+def _fit_velocity_and_acceleration(
+    offsets_us: np.ndarray, values: np.ndarray, recent: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Both fits of a tick in one product: the line's slope through the samples from index
+    ``recent`` on and the parabola's second derivative through all of them (read-only).
+
+    The two rows of weights are cached together (the line's zero before ``recent``), so a
+    tick makes one lookup and one small matrix product instead of two of each.
+    """
+    key = (offsets_us.tobytes(), recent)
+    rows = _BOTH.get(key)
+    if rows is None:
+        if len(_BOTH) > 4096:
+            _BOTH.clear()
+        rows = np.zeros((2, len(offsets_us)))
+        rows[0, recent:] = _derivative_weights(offsets_us[recent:], 1)
+        rows[1] = _derivative_weights(offsets_us, 2)
+        _BOTH[key] = rows
+    both = rows @ values
+    both.setflags(write=False)
+    return both[0], both[1]
+
+
 class BodyTracker:
     """Smoothed position, velocity and acceleration of one rigid body from its mocap poses.
 
@@ -86,6 +112,11 @@ class BodyTracker:
         # One set of offsets for both fits: the velocity's window is the newest part.
         offsets = np.rint((times - time_s) * 1e6)
         recent = int(times.searchsorted(time_s - self._velocity_window_s))
+        if len(times) >= 5 and len(times) - recent >= 2:
+            self.velocity, self.acceleration = _fit_velocity_and_acceleration(
+                offsets, points, recent
+            )
+            return
         if len(times) - recent >= 2:
             self.velocity = _fit_derivative(offsets[recent:], points[recent:], 1)
         if len(times) >= 5:
