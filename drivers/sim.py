@@ -37,6 +37,7 @@ class SimFleet(FleetDriver):
 
     def __init__(self, lab: SimLab) -> None:
         self._lab = lab
+        self._vehicles = {name: lab.vehicle(name) for name in VEHICLES}
         self._lost: set[str] = set()
 
     async def connect(self) -> None:
@@ -68,7 +69,7 @@ class SimFleet(FleetDriver):
         for name, sp in setpoints.items():
             if name in self._lost:
                 continue
-            self._lab.vehicle(name).send_full_state(
+            self._vehicles[name].send_full_state(
                 FullState(
                     tuple(sp.position.tolist()),
                     tuple(sp.velocity.tolist()),
@@ -91,15 +92,16 @@ class SimFleet(FleetDriver):
 
     def status(self) -> dict[str, VehicleStatus]:
         result = {}
-        for name in VEHICLES:
-            firmware = self._lab.vehicle(name).status
+        for name, vehicle in self._vehicles.items():
+            firmware = vehicle.status
+            lost = name in self._lost
             result[name] = VehicleStatus(
                 armed=firmware.armed,
                 flying=firmware.flying,
                 battery_v=_SIM_BATTERY_V,
-                link_quality=0.0 if name in self._lost else 1.0,
+                link_quality=0.0 if lost else 1.0,
                 thrust_n=firmware.thrust_n,
-                link=LinkState.LOST if name in self._lost else LinkState.CONNECTED,
+                link=LinkState.LOST if lost else LinkState.CONNECTED,
                 locked=firmware.locked,
             )
         return result

@@ -280,7 +280,8 @@ class SimLab:
 
     def step_to_next_frame(self) -> MocapFrame:
         """Run physics and firmware to the next mocap capture time; return that frame."""
-        while not self.mocap.frame_due(self.time_s):
+        due_s, dt = self.mocap.next_due_s, self._dt
+        while self._steps * dt < due_s:
             self._physics_step(may_rest=True)
         return self.mocap.capture()
 
@@ -387,8 +388,9 @@ class SimLab:
         """The clock one step on; mocap interpolates between the two steps around each
         capture time, so the poses are recorded only there."""
         self._steps += 1
-        if self.time_s >= self.mocap.next_frame_time_s - self.mocap.latency_s - self._dt:
-            self.mocap.record(self.time_s, self._poses())
+        mocap, now = self.mocap, self._steps * self._dt
+        if now >= mocap.next_frame_time_s - mocap.latency_s - self._dt:
+            mocap.record(now, self._poses())
 
     def _all_still(self) -> bool:
         """Whether every body (both quads, each cable segment, the box) moves slower than

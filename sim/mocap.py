@@ -99,12 +99,15 @@ class EmulatedMocap:
         while len(self._history) > 2 and self._history[1][0] <= keep_from:
             self._history.popleft()
 
-    def frame_due(self, time_s: float) -> bool:
-        """Whether the next frame's capture time has been reached."""
-        return time_s >= self.next_frame_time_s - 1e-12
+    @property
+    def next_due_s(self) -> float:
+        """The clock time from which the next frame may be captured (s): its capture time,
+        less a rounding slack (the clock is a multiple of a physics step)."""
+        return self._next_index * self.period_s - 1e-12
 
     def capture(self) -> MocapFrame:
-        """The next frame, from the recorded history (call once ``frame_due``)."""
+        """The next frame, from the recorded history (call once the clock reaches
+        :attr:`next_due_s`)."""
         index = self._next_index
         self._next_index += 1
         capture_time = index * self.period_s
