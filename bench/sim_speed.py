@@ -13,7 +13,8 @@ with the cable hanging free, and lifting off with the cable lying on the floor.
 
 Last, the physics of one mission (``--contacts``, drag_semicircle by default) by what the cable
 touches after each step: the floor with the quads standing, the floor alone (lifting off,
-landing), the box (pressed on it while dragging or rolling, the floor perhaps too), nothing.
+landing), the box (pressed on it while dragging or rolling, the floor perhaps too), nothing;
+and the steps not solved because the world was at rest (one run's count).
 Run: python bench/sim_speed.py [--runs N] [--seconds S] [--missions a,b] [--contacts NAME].
 Prints tables; not a test.
 """
@@ -104,6 +105,7 @@ def contacts_table(name: str, runs: int) -> None:
             sim.lab.pybullet.stepSimulation = timer._step  # type: ignore[attr-defined]
             backend.close()
         timers.append(timer)
+        rested = backend.lab.rest_steps
     print(f"{name + ': the cable on':<26} {'steps':>6} {'µs/step':>8} {'contacts':>8} {'share':>6}")
     total = statistics.median(timer.seconds for timer in timers)
     for phase in ContactPhaseTimer.PHASES:
@@ -116,6 +118,7 @@ def contacts_table(name: str, runs: int) -> None:
             f"{phase:<26} {steps:>6} {seconds / steps * 1e6:>8.0f} {contacts:>8.1f} "
             f"{100 * seconds / total:>5.0f}%"
         )
+    print(f"{'at rest, not solved':<26} {rested:>6}")
     print(f"(median of {runs} runs; contacts: points between the robot and the rest, a step)")
 
 
