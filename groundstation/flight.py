@@ -277,7 +277,7 @@ def open_log(
     from groundstation.logs.messages import TelemetryEncoder
     from groundstation.logs.pipe import LogPipe
     from groundstation.logs.schemas import SCHEMAS, TOPICS
-    from groundstation.logs.sink import LogSink
+    from groundstation.logs.sink import LogSink, TelemetryTranslator
 
     path.parent.mkdir(parents=True, exist_ok=True)
     flight = {
@@ -291,8 +291,9 @@ def open_log(
         topics=TOPICS,
         metadata={"flight": flight},
         attachments=[("mission.yaml", "text/yaml", mission_file.read_bytes())],
+        translator=TelemetryTranslator(TelemetryEncoder(mission, plan)),
     )
-    return LogSink(pipe, TelemetryEncoder(mission, plan))
+    return LogSink(pipe)
 
 
 class LabError(Exception):

@@ -14,6 +14,9 @@ On the pipe, frames of a kind (1 byte), a length (4 bytes, little-endian) and a 
 - ``OPEN``, first: the writer's arguments (pickled; both ends run this code);
 - ``BATCH``: one tick's messages, a JSON array of ``[topic number, log time (ns), message]``
   (topic numbers count the topics in ``OPEN``'s order);
+- ``REPORT``: something the ``OPEN``'s :class:`Translator` turns into messages in the log
+  process (the station's tick reports and transitions, packed as they are: ~6 µs a tick,
+  against ~35 µs for the telemetry encoder and the JSON in the station);
 - ``CLOSE``: the closing metadata (pickled); the process finishes the file and prints its
   :class:`~.writer.LogStats` as one JSON line on its stdout.
 
@@ -31,6 +34,7 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import json
+import logging
 import math
 import os
 import pickle
@@ -40,7 +44,7 @@ import sys
 import time
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import Any, BinaryIO, Protocol
 
 import msgspec
 
@@ -55,7 +59,7 @@ from groundstation.logs.writer import (
     encode_json,
 )
 
-OPEN, BATCH, CLOSE = b"O", b"B", b"C"
+OPEN, BATCH, REPORT, CLOSE = b"O", b"B", b"R", b"C"
 _FRAME = struct.Struct("<cI")
 _ENCODE = msgspec.json.Encoder().encode
 _DECODE = msgspec.json.Decoder().decode
@@ -74,6 +78,14 @@ _CLOSE_TIMEOUT_S = 120.0
 Message = tuple[str, int, Mapping[str, Any]]
 """``(topic, log time in ns, JSON object)``."""
 
+_LOG = logging.getLogger(__name__)
+
+
+class Translator(Protocol):
+    """Turns a ``REPORT`` payload into messages, in the log process (pickled with ``OPEN``)."""
+
+    def messages(self, payload: bytes) -> Iterable[Message]: ...
+
 
 class LogPipe:
     """The station's end: messages encoded and sent to the log process, never blocking.
@@ -81,6 +93,7 @@ class LogPipe:
     Args:
         path: the finished log's path (written as ``path + ".part"`` until closed).
         schemas, topics, metadata, attachments: as for :class:`~.writer.FlightLogWriter`.
+        translator: what turns :meth:`submit_report`'s payloads into messages, if any.
         buffer_bytes: encoded messages kept while the pipe is full before new ones are dropped.
 
     Raises:
@@ -96,6 +109,7 @@ class LogPipe:
         topics: Mapping[str, str],
         metadata: Mapping[str, Mapping[str, str]],
         attachments: Sequence[Attachment],
+        translator: Translator | None = None,
         buffer_bytes: int = 32 << 20,
     ) -> None:
         check_topics(schemas, topics)
@@ -105,6 +119,7 @@ class LogPipe:
         self._buffer_bytes = buffer_bytes
         self._dropped = 0
         self._rejected = Rejections()
+        self._failed = 0
         self._sent_s = -math.inf
         self._stats: LogStats | None = None
         part = Path(f"{path}.part")
@@ -135,6 +150,7 @@ class LogPipe:
             "topics": dict(topics),
             "metadata": {name: dict(values) for name, values in metadata.items()},
             "attachments": list(attachments),
+            "translator": translator,
         }
         self._frame(OPEN, pickle.dumps(options))
         self._send()
@@ -151,8 +167,15 @@ class LogPipe:
 
     @property
     def dropped(self) -> int:
-        """Messages dropped so far: the pipe and the buffer were full, or the process died."""
+        """Messages (or whole reports) dropped so far: the pipe and the buffer were full, or
+        the process died."""
         return self._dropped
+
+    @property
+    def failed(self) -> int:
+        """Reports the translator could not turn into messages (a bug, said once by the log
+        process); known once closed."""
+        return self._failed
 
     def submit(self, messages: Iterable[Message]) -> None:
         """Encode ``messages`` (one tick's) and send them; never blocks.
@@ -180,10 +203,19 @@ class LogPipe:
             if not records:
                 return
             batch = _ENCODE(records)
-        if self._fd < 0 or len(self._buffer) + len(batch) > self._buffer_bytes:
-            self._dropped += len(records)
+        self._enqueue(BATCH, batch, len(records))
+
+    def submit_report(self, payload: bytes) -> None:
+        """Send ``payload`` for the translator to turn into messages in the log process;
+        never blocks. A report that does not fit the buffer is dropped and counted as one."""
+        self._enqueue(REPORT, payload, 1)
+
+    def _enqueue(self, kind: bytes, payload: bytes, records: int) -> None:
+        """Buffer one frame, and send the buffer when it is full enough or old enough."""
+        if self._fd < 0 or len(self._buffer) + len(payload) > self._buffer_bytes:
+            self._dropped += records
             return
-        self._frame(BATCH, batch)
+        self._frame(kind, payload)
         now = time.monotonic()
         if len(self._buffer) >= _SEND_BYTES or now - self._sent_s >= _SEND_PERIOD_S:
             self._sent_s = now
@@ -243,6 +275,7 @@ class LogPipe:
             rejected=written["rejected"] + self._rejected.count,
             bytes=written["bytes"],
         )
+        self._failed = written["failed"]
         return self._stats
 
     def _frame(self, kind: bytes, payload: bytes | bytearray) -> None:
@@ -288,16 +321,36 @@ def _frames(stream: BinaryIO) -> Iterator[tuple[bytes, bytes]]:
         yield kind, payload
 
 
-def _submit_batch(writer: FlightLogWriter, topics: list[str], batch: bytes) -> None:
-    """Hand a batch's messages to the writer, waiting while its queue is full: the pipe and
-    the station's buffer hold the rest, so nothing is dropped here."""
-    for number, log_time_ns, message in _DECODE(batch):
-        while not writer.submit(topics[number], log_time_ns, message):
+def _write(writer: FlightLogWriter, messages: Iterable[Message]) -> None:
+    """Hand messages to the writer, waiting while its queue is full: the pipe and the
+    station's buffer hold the rest, so nothing is dropped here."""
+    for topic, log_time_ns, message in messages:
+        while not writer.submit(topic, log_time_ns, message):
             time.sleep(0.002)
 
 
-def serve(stream: BinaryIO, file: BinaryIO) -> LogStats | None:
-    """Write the log the pipe ``stream`` carries into the opened ``.part`` ``file``."""
+class _Reports:
+    """``REPORT`` payloads through the translator; one that fails is counted, said once."""
+
+    def __init__(self, translator: Translator | None) -> None:
+        self._translator = translator
+        self.failed = 0
+
+    def messages(self, payload: bytes) -> Iterable[Message]:
+        try:
+            if self._translator is None:
+                raise ValueError("a report, but no translator was given")
+            return list(self._translator.messages(payload))
+        except Exception:
+            if not self.failed:
+                _LOG.exception("flight log: a report could not be encoded (the flight goes on)")
+            self.failed += 1
+            return ()
+
+
+def serve(stream: BinaryIO, file: BinaryIO) -> tuple[LogStats, int] | None:
+    """Write the log the pipe ``stream`` carries into the opened ``.part`` ``file``; the
+    stats and the reports that failed."""
     frames = _frames(stream)
     first = next(frames, None)
     if first is None or first[0] != OPEN:
@@ -313,27 +366,32 @@ def serve(stream: BinaryIO, file: BinaryIO) -> LogStats | None:
         file=file,
     )
     topics = list(options["topics"])
+    reports = _Reports(options["translator"])
     for kind, payload in frames:
         if kind == BATCH:
-            _submit_batch(writer, topics, payload)
+            _write(writer, ((topics[n], t, m) for n, t, m in _DECODE(payload)))
+        elif kind == REPORT:
+            _write(writer, reports.messages(payload))
         elif kind == CLOSE:
-            return writer.close(pickle.loads(payload))
-    return writer.abandon()
+            return writer.close(pickle.loads(payload)), reports.failed
+    return writer.abandon(), reports.failed
 
 
 def main(argv: Sequence[str]) -> int:
     """``python -m groundstation.logs.pipe READ_FD FILE_FD``: serve one flight's log."""
     read_fd, file_fd = int(argv[0]), int(argv[1])
     with os.fdopen(read_fd, "rb") as stream:
-        stats = serve(stream, os.fdopen(file_fd, "wb"))
-    if stats is None:
+        served = serve(stream, os.fdopen(file_fd, "wb"))
+    if served is None:
         return 1
+    stats, failed = served
     written = {
         "path": str(stats.path),
         "messages": stats.messages,
         "dropped": stats.dropped,
         "rejected": stats.rejected,
         "bytes": stats.bytes,
+        "failed": failed,
     }
     with contextlib.suppress(BrokenPipeError):  # the station is gone; the file is written
         print(json.dumps(written), flush=True)

@@ -1,9 +1,10 @@
 """The station's flight log: ticks and transitions in, MCAP messages out, off the tick.
 
-The station's subscribers hand each tick report to :class:`LogSink`, which turns it into
-messages with the telemetry encoder and hands them to the :class:`~.pipe.LogPipe`: encoded
-there and sent to the log's own process, which compresses and writes them (~0.1 ms a tick on
-the station's side, measured in docs/simulation.md). The tick never waits on disk; what
+The station's subscribers hand each tick report and transition to :class:`LogSink`, which
+packs it as it is (msgpack, ~6 µs a tick) and hands it to the :class:`~.pipe.LogPipe`. The
+log's own process unpacks it and turns it into messages with the telemetry encoder
+(:class:`TelemetryTranslator`), then compresses and writes them: the encoder and the JSON, ~35
+µs a tick, run there, on the other core, not in the tick. The tick never waits on disk; what
 overflows is counted and reported at the end.
 """
 
@@ -11,7 +12,11 @@ from __future__ import annotations
 
 import json
 import logging
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
+from typing import Any
+
+import msgspec
+import numpy as np
 
 from groundstation.logs.messages import Message, TelemetryEncoder
 from groundstation.logs.pipe import LogPipe
@@ -22,20 +27,77 @@ from groundstation.station import TickReport
 
 _LOG = logging.getLogger(__name__)
 
+_TICK, _TRANSITION = b"T", b"N"
+"""The first byte of a packed report: what follows."""
+
+
+def _plain(value: object) -> object:
+    """msgpack's hook for what it does not know: numpy arrays as lists of floats."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise NotImplementedError(f"cannot pack {type(value).__name__}")
+
+
+def _array(kind: type, value: Any) -> object:
+    """msgpack's hook back: lists of floats as read-only arrays, as the station made them."""
+    if kind is np.ndarray:
+        array = np.array(value, dtype=float)
+        array.setflags(write=False)
+        return array
+    raise NotImplementedError(f"cannot unpack {kind}")
+
+
+_PACK = msgspec.msgpack.Encoder(enc_hook=_plain).encode
+
+
+class TelemetryTranslator:
+    """The telemetry encoder on the log process's side of the pipe.
+
+    Pickled with the pipe's ``OPEN`` (the encoder holds what it drew from the mission and
+    the plan); its decoders are made where it is used.
+
+    Args:
+        encoder: the flight's encoder, not used anywhere else.
+    """
+
+    def __init__(self, encoder: TelemetryEncoder) -> None:
+        self._encoder = encoder
+        self._ticks = msgspec.msgpack.Decoder(TickReport, dec_hook=_array)
+        self._transitions = msgspec.msgpack.Decoder(Transition, dec_hook=_array)
+
+    def __getstate__(self) -> TelemetryEncoder:
+        return self._encoder
+
+    def __setstate__(self, encoder: TelemetryEncoder) -> None:
+        self.__init__(encoder)  # type: ignore[misc]
+
+    def messages(self, payload: bytes) -> list[Message]:
+        """The messages of a packed tick report or transition."""
+        kind, body = payload[:1], memoryview(payload)[1:]
+        if kind == _TICK:
+            report = self._ticks.decode(body)
+            return self._encoder.tick(report, report.box, report.contact, report.in_contact)
+        if kind == _TRANSITION:
+            return self._encoder.transition(self._transitions.decode(body))
+        raise ValueError(f"unknown report kind {kind!r}")
+
 
 class LogSink:
     """Subscribes to a station and records its flight.
 
     Args:
-        pipe: the open log.
-        encoder: turns reports into messages.
+        pipe: the open log, made with a :class:`TelemetryTranslator`.
     """
 
-    def __init__(self, pipe: LogPipe, encoder: TelemetryEncoder) -> None:
+    def __init__(self, pipe: LogPipe) -> None:
         self._pipe = pipe
-        self._encoder = encoder
-        self.failed = 0
-        """Reports not recorded because encoding them raised (a bug, said once)."""
+        self._unpackable = 0
+
+    @property
+    def failed(self) -> int:
+        """Reports not recorded because packing or encoding them raised (a bug, said once);
+        the log process's count is known once closed."""
+        return self._unpackable + self._pipe.failed
 
     @property
     def log_process_id(self) -> int:
@@ -54,24 +116,22 @@ class LogSink:
 
     def on_tick(self, report: TickReport) -> None:
         """Station tick subscriber: record the report (never blocks)."""
-        self._record(
-            lambda: self._encoder.tick(report, report.box, report.contact, report.in_contact)
-        )
+        self._send(_TICK, report)
 
     def on_transition(self, transition: Transition) -> None:
         """Station transition subscriber: record it (never blocks)."""
-        self._record(lambda: self._encoder.transition(transition))
+        self._send(_TRANSITION, transition)
 
-    def _record(self, encode: Callable[[], list[Message]]) -> None:
-        """Send what ``encode`` makes; if it raises (a bug), say so once: the flight goes on."""
+    def _send(self, kind: bytes, report: TickReport | Transition) -> None:
+        """Pack and send; if packing raises (a bug), say so once: the flight goes on."""
         try:
-            messages = encode()
+            payload = kind + _PACK(report)
         except Exception:
-            if not self.failed:
-                _LOG.exception("flight log: a report could not be encoded (the flight goes on)")
-            self.failed += 1
+            if not self._unpackable:
+                _LOG.exception("flight log: a report could not be packed (the flight goes on)")
+            self._unpackable += 1
             return
-        self._pipe.submit(messages)
+        self._pipe.submit_report(payload)
 
     def close(
         self, metrics: FlightMetrics | None, extra: Mapping[str, Mapping[str, str]] = {}

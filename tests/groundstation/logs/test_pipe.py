@@ -77,6 +77,38 @@ def test_every_message_and_the_closing_metadata_reach_the_file(tmp_path: Path) -
     assert pipe.close() is stats  # idempotent
 
 
+class TickTranslator:
+    """Turns a report ``b"<k>"`` into tick ``k``'s messages in the log process; raises for
+    anything else (a bug in a translator)."""
+
+    def messages(self, payload: bytes) -> list[tuple[str, int, dict[str, Any]]]:
+        return tick(int(payload))
+
+
+def test_reports_are_turned_into_messages_by_the_log_process_and_a_failing_one_is_counted(
+    tmp_path: Path,
+) -> None:
+    path = tmp_path / "flight.mcap"
+    pipe = open_pipe(path, translator=TickTranslator())
+    for k in range(500):
+        pipe.submit_report(str(k).encode())
+        if k % 100 == 50:
+            pipe.submit_report(b"not a number")  # the translator raises: the flight goes on
+    pipe.submit(tick(500))  # messages sent as such still go the same way, in order
+    stats = pipe.close()
+
+    assert (stats.messages, stats.dropped, stats.rejected, pipe.failed) == (3 * 501, 0, 0, 5)
+    assert read_all(path)[0] == [message for k in range(501) for message in tick(k)]
+
+
+def test_reports_without_a_translator_are_counted_as_failed(tmp_path: Path) -> None:
+    pipe = open_pipe(tmp_path / "flight.mcap")
+    pipe.submit_report(b"1")
+    pipe.submit(tick(2))
+    stats = pipe.close()
+    assert (stats.messages, pipe.failed) == (3, 1)
+
+
 def test_unwritable_messages_are_counted_and_said_once_and_the_rest_of_the_tick_is_kept(
     tmp_path: Path, caplog: pytest.LogCaptureFixture
 ) -> None:

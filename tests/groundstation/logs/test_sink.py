@@ -1,0 +1,82 @@
+"""LogSink: the station's reports packed as they are, and turned into the very messages the
+telemetry encoder makes of them, by a copy of the encoder as the log process gets it."""
+
+from __future__ import annotations
+
+import asyncio
+import pickle
+from pathlib import Path
+
+import pytest
+
+from drivers.sim import SimBackend
+from groundstation.logs.messages import Message, TelemetryEncoder
+from groundstation.logs.sink import LogSink, TelemetryTranslator
+from groundstation.mission import load_mission
+from groundstation.state_machine import Transition
+from groundstation.station import Station, TickReport
+
+MISSIONS = Path(__file__).resolve().parents[3] / "missions"
+
+
+class CapturingPipe:
+    """Keeps what the sink would send to the log process."""
+
+    failed = 0
+
+    def __init__(self) -> None:
+        self.payloads: list[bytes] = []
+
+    def submit_report(self, payload: bytes) -> None:
+        self.payloads.append(payload)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["hover", "roll"])
+def test_packed_reports_become_exactly_the_encoders_messages(name: str) -> None:
+    """Every tick and transition of a whole flight (the roll: a tip, a face rolled, the cable
+    pressed; the hover: the free catenary), packed by the sink and translated by an unpickled
+    copy of a fresh encoder, gives the same messages, float for float, as the encoder given
+    the station's own objects."""
+    mission = load_mission(MISSIONS / f"{name}.yaml").mission
+    backend = SimBackend(mission, seed=1, speed=None)
+    station = Station(mission, backend.fleet, backend.mocap)
+    pipe = CapturingPipe()
+    sink = LogSink(pipe)  # type: ignore[arg-type]
+    reports: list[TickReport | Transition] = []
+    for subscribers, record in (
+        (station.tick_subscribers, sink.on_tick),
+        (station.transition_subscribers, sink.on_transition),
+    ):
+        subscribers.append(reports.append)
+        subscribers.append(record)
+    try:
+        asyncio.run(station.run())
+    finally:
+        backend.close()
+    direct = TelemetryEncoder(mission, station.plan)
+    expected: list[Message] = []
+    for report in reports:
+        if isinstance(report, TickReport):
+            expected += direct.tick(report, report.box, report.contact, report.in_contact)
+        else:
+            expected += direct.transition(report)
+    translator = TelemetryTranslator(TelemetryEncoder(mission, station.plan))
+    translator = pickle.loads(pickle.dumps(translator))
+    translated = [message for payload in pipe.payloads for message in translator.messages(payload)]
+
+    assert len(pipe.payloads) == len(reports) > 1000
+    assert sum(1 for topic, _, _ in expected if topic == "/scene") > 100
+    assert translated == expected
+    assert sink.failed == 0
+
+
+def test_a_report_that_cannot_be_packed_is_counted_and_the_flight_goes_on(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    pipe = CapturingPipe()
+    sink = LogSink(pipe)  # type: ignore[arg-type]
+    sink.on_tick(object())  # type: ignore[arg-type]
+    sink.on_tick(object())  # type: ignore[arg-type]
+    assert pipe.payloads == [] and sink.failed == 2
+    assert len([r for r in caplog.records if "could not be packed" in r.getMessage()]) == 1
