@@ -1,10 +1,9 @@
 """Flight telemetry as log messages: tick reports and transitions → (topic, log time, JSON).
 
-:class:`TelemetryEncoder` runs in the station's tick (the log sink's subscriber), about seven
-messages per 120 Hz tick, so it only copies numbers into dicts (and solves one catenary per
-scene update): ~65 µs a tick. It never
-raises on odd input and never emits NaN or infinity: a message or field it cannot fill with
-finite numbers is left out.
+:class:`TelemetryEncoder` runs in the log's own process, on the reports the station packs
+(:mod:`~.sink`), about seven messages per 120 Hz tick; it only copies numbers into dicts (and
+solves one catenary per scene update): 15–25 µs a tick. It never raises on odd input and never
+emits NaN or infinity: a message or field it cannot fill with finite numbers is left out.
 
 One clock: every message of a tick is logged at the tick's mocap frame time, and its
 ``timestamp`` is that same time. Topics, schemas and the frames used are listed in

@@ -3,11 +3,12 @@
 Threads of the station's process that encode and write the log share its GIL with the control
 loop: at full speed they cost the semicircle drag 18 % of its wall time, the hover 32 %, far
 more than their CPU time, because the loop waits for the GIL each time it lets go of it
-(docs/simulation.md). So the station's side, :class:`LogPipe`, only encodes each tick's
-messages as one JSON array where they are made (msgspec, ~25 µs a tick) and appends it to a
-buffer that goes into a non-blocking pipe every few ticks; a process started for the flight
-(``python -m groundstation.logs.pipe``) reads the pipe and runs the
-:class:`~.writer.FlightLogWriter`, with its own GIL, on the other core.
+(docs/simulation.md). So the station's side, :class:`LogPipe`, only appends what it is given
+to a buffer that goes into a non-blocking pipe every few ticks: the station's packed reports
+(``submit_report``), or messages encoded as one JSON array (``submit``). A process started for
+the flight (``python -m groundstation.logs.pipe``) reads the pipe, turns reports into messages
+with the translator it was given, and runs the :class:`~.writer.FlightLogWriter`, with its own
+GIL, on the other core.
 
 On the pipe, frames of a kind (1 byte), a length (4 bytes, little-endian) and a payload:
 
