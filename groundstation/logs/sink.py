@@ -32,8 +32,9 @@ _TICK, _TRANSITION = b"T", b"N"
 
 
 def _plain(value: object) -> object:
-    """msgpack's hook for what it does not know: numpy arrays as lists of floats."""
-    if isinstance(value, np.ndarray):
+    """msgpack's hook for what it does not know: numpy arrays as lists, numpy scalars (a
+    driver's ``np.float64``) as Python numbers."""
+    if isinstance(value, np.ndarray | np.generic):
         return value.tolist()
     raise NotImplementedError(f"cannot pack {type(value).__name__}")
 

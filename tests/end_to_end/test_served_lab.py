@@ -19,6 +19,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.end_to_end.log_check import assert_logged_every_tick
+
 pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -140,7 +142,8 @@ def test_drag_mission_completes_through_the_real_drivers(
     assert [p["action"] for p in data["phases"]] == ["takeoff", "drag", "land"]
     # The same controller as in-process (RMS ~0.03 m there), through radios and NatNet.
     assert data["box_position_error_rms_m"] < 0.1, data["box_position_error_rms_m"]
-    assert log.stat().st_size > 0
+    # Every tick report of the Crazyflie driver reached the log (none failed to pack or encode).
+    assert_logged_every_tick(flown.stdout, data)
 
 
 def test_a_killed_lab_is_one_line_per_vehicle_never_a_cflib_traceback(

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import pytest
 
+from tests.end_to_end.log_check import assert_logged_every_tick
 from tests.end_to_end.px4_lab import free_udp_port, px4_mission
 
 pytestmark = pytest.mark.slow
@@ -151,7 +152,8 @@ def test_drag_semicircle_completes_over_mavlink(labs: list[Px4Lab], tmp_path: Pa
     lab = Px4Lab("drag_semicircle", tmp_path)
     labs.append(lab)
     metrics = tmp_path / "drag.json"
-    flown = lab.fly("--metrics", str(metrics), "--no-log", timeout=240)
+    log = tmp_path / "drag.mcap"
+    flown = lab.fly("--metrics", str(metrics), "--log", str(log), timeout=240)
     lab.stop()
     assert flown.returncode == 0, flown.stdout[-3000:] + flown.stderr
     data = json.loads(metrics.read_text())
@@ -159,6 +161,8 @@ def test_drag_semicircle_completes_over_mavlink(labs: list[Px4Lab], tmp_path: Pa
     assert [p["action"] for p in data["phases"]] == ["takeoff", "drag", "land"]
     # The figure the Crazyflie path meets (tests/end_to_end/test_served_lab.py).
     assert data["box_position_error_rms_m"] < 0.1, data["box_position_error_rms_m"]
+    # Every tick report of the PX4 driver reached the log (none failed to pack or encode).
+    assert_logged_every_tick(flown.stdout, data)
 
 
 def test_a_cut_link_makes_the_station_land_the_other_and_exit_1(

@@ -4,9 +4,12 @@ telemetry encoder makes of them, by a copy of the encoder as the log process get
 from __future__ import annotations
 
 import asyncio
+import math
 import pickle
+from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from drivers.sim import SimBackend
@@ -15,6 +18,7 @@ from groundstation.logs.sink import LogSink, TelemetryTranslator
 from groundstation.mission import load_mission
 from groundstation.state_machine import Transition
 from groundstation.station import Station, TickReport
+from tests.groundstation.logs.test_messages import _encoder, _report, _status
 
 MISSIONS = Path(__file__).resolve().parents[3] / "missions"
 
@@ -80,3 +84,18 @@ def test_a_report_that_cannot_be_packed_is_counted_and_the_flight_goes_on(
     sink.on_tick(object())  # type: ignore[arg-type]
     assert pipe.payloads == [] and sink.failed == 2
     assert len([r for r in caplog.records if "could not be packed" in r.getMessage()]) == 1
+
+
+def test_numpy_scalars_from_a_driver_are_packed_as_numbers() -> None:
+    """A real driver may hand over ``np.float64`` (a battery voltage, a thrust) or a NaN:
+    the report still packs, and its messages are those of the station's own objects."""
+    status = replace(_status(), battery_v=np.float64(3.7), thrust_n=np.float64(math.nan))
+    report = replace(
+        _report(statuses={"cf1": status, "cf2": _status()}, compute_ms=np.float64(0.25)),
+        faces_rolled=np.int64(1),
+        held=np.bool_(False),
+    )
+    pipe = CapturingPipe()
+    LogSink(pipe).on_tick(report)  # type: ignore[arg-type]
+    translator = TelemetryTranslator(_encoder())
+    assert translator.messages(pipe.payloads[0]) == _encoder().tick(report, None, None, False)
