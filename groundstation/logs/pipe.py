@@ -323,11 +323,13 @@ def _frames(stream: BinaryIO) -> Iterator[tuple[bytes, bytes]]:
 
 
 def _write(writer: FlightLogWriter, messages: Iterable[Message]) -> None:
-    """Hand messages to the writer, waiting while its queue is full: the pipe and the
-    station's buffer hold the rest, so nothing is dropped here."""
+    """Hand messages to the writer, waiting for room in its queue first (a refused submit
+    would count as dropped): the pipe and the station's buffer hold the rest meanwhile, so
+    nothing is dropped here."""
     for topic, log_time_ns, message in messages:
-        while not writer.submit(topic, log_time_ns, message):
+        while writer.full:
             time.sleep(0.002)
+        writer.submit(topic, log_time_ns, message)
 
 
 class _Reports:

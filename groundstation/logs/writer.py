@@ -269,6 +269,11 @@ class FlightLogWriter:
         """Messages submitted and not yet written."""
         return len(self._items)
 
+    @property
+    def full(self) -> bool:
+        """Whether :meth:`submit` would refuse a message now (and count it as dropped)."""
+        return len(self._items) >= self._capacity
+
     def submit(self, topic: str, log_time_ns: int, message: Mapping[str, Any]) -> bool:
         """Queue a message for writing; never blocks, never encodes.
 

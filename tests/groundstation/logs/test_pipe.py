@@ -18,8 +18,9 @@ from typing import Any
 import pytest
 from mcap.reader import make_reader
 
-from groundstation.logs.pipe import LogPipe
+from groundstation.logs.pipe import LogPipe, _write
 from groundstation.logs.recover import recover
+from groundstation.logs.writer import FlightLogWriter
 from tests.groundstation.logs.test_writer import ROOT
 
 T0_NS = 1_700_000_000_000_000_000
@@ -99,6 +100,19 @@ def test_reports_are_turned_into_messages_by_the_log_process_and_a_failing_one_i
 
     assert (stats.messages, stats.dropped, stats.rejected, pipe.failed) == (3 * 501, 0, 0, 5)
     assert read_all(path)[0] == [message for k in range(501) for message in tick(k)]
+
+
+def test_a_writer_queue_that_fills_in_the_log_process_drops_nothing(tmp_path: Path) -> None:
+    """The log process waits for room in its writer's queue; a wait is not a drop (a refused
+    submit retried was counted as one: 138 of a soak's messages under a CPU hog)."""
+    path = tmp_path / "flight.mcap"
+    writer = FlightLogWriter(
+        str(path), schemas=SCHEMAS, topics=TOPICS, metadata={}, attachments=[], queue_size=3
+    )
+    sent = [message for k in range(400) for message in tick(k)]
+    _write(writer, sent)
+    stats = writer.close()
+    assert (stats.messages, stats.dropped) == (len(sent), 0)
 
 
 def test_reports_without_a_translator_are_counted_as_failed(tmp_path: Path) -> None:
@@ -181,7 +195,8 @@ def test_a_dead_log_process_leaves_the_station_flying_and_close_says_so(tmp_path
 
 STATION = """
 import sys, time
-from groundstation.logs.pipe import LogPipe
+from groundstation.logs.pipe import LogPipe, _write
+from groundstation.logs.writer import FlightLogWriter
 from tests.groundstation.logs.test_pipe import open_pipe, tick
 from pathlib import Path
 pipe = open_pipe(Path(sys.argv[1]))
