@@ -3,21 +3,20 @@
 Threads of the station's process that encode and write the log share its GIL with the control
 loop: at full speed they cost the semicircle drag 18 % of its wall time, the hover 32 %, far
 more than their CPU time, because the loop waits for the GIL each time it lets go of it
-(docs/simulation.md). So the station's side, :class:`LogPipe`, only appends what it is given
-to a buffer that goes into a non-blocking pipe every few ticks: the station's packed reports
-(``submit_report``), or messages encoded as one JSON array (``submit``). A process started for
-the flight (``python -m groundstation.logs.pipe``) reads the pipe, turns reports into messages
-with the translator it was given, and runs the :class:`~.writer.FlightLogWriter`, with its own
-GIL, on the other core.
+(docs/simulation.md). So the station's side, :class:`LogPipe`, only appends the station's
+packed reports to a buffer that goes into a non-blocking pipe every few ticks. A process
+started for the flight (``python -m groundstation.logs.pipe``) reads the pipe, turns the
+reports into messages with the translator it was given, and runs the
+:class:`~.writer.FlightLogWriter`, with its own GIL, on the other core; the writer checks each
+message (topic, log time, JSON) and counts and says what it cannot write.
 
 On the pipe, frames of a kind (1 byte), a length (4 bytes, little-endian) and a payload:
 
-- ``OPEN``, first: the writer's arguments (pickled; both ends run this code);
-- ``BATCH``: one tick's messages, a JSON array of ``[topic number, log time (ns), message]``
-  (topic numbers count the topics in ``OPEN``'s order);
-- ``REPORT``: something the ``OPEN``'s :class:`Translator` turns into messages in the log
-  process (the station's tick reports and transitions, packed as they are: ~6 µs a tick,
-  against ~35 µs for the telemetry encoder and the JSON in the station);
+- ``OPEN``, first: the writer's arguments and the :class:`Translator` (pickled; both ends
+  run this code);
+- ``REPORT``: something the translator turns into messages in the log process (the station's
+  tick reports and transitions, packed as they are: ~6 µs a tick, against ~35 µs for the
+  telemetry encoder and the JSON in the station);
 - ``CLOSE``: the closing metadata (pickled); the process finishes the file and prints its
   :class:`~.writer.LogStats` as one JSON line on its stdout.
 
@@ -47,23 +46,10 @@ from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, BinaryIO, Protocol
 
-import msgspec
+from groundstation.logs.writer import Attachment, FlightLogWriter, LogStats, check_topics
 
-from groundstation.logs.writer import (
-    Attachment,
-    FlightLogWriter,
-    LogStats,
-    Rejections,
-    UnwritableError,
-    check_log_time,
-    check_topics,
-    encode_json,
-)
-
-OPEN, BATCH, REPORT, CLOSE = b"O", b"B", b"R", b"C"
+OPEN, REPORT, CLOSE = b"O", b"R", b"C"
 _FRAME = struct.Struct("<cI")
-_ENCODE = msgspec.json.Encoder().encode
-_DECODE = msgspec.json.Decoder().decode
 _SEND_BYTES = 65536
 """Bytes gathered before a send: each write wakes the log process on the other core, which
 costs the station more than the copy (at 8 kB, 15 % of its own time in a profile of the
@@ -89,13 +75,13 @@ class Translator(Protocol):
 
 
 class LogPipe:
-    """The station's end: messages encoded and sent to the log process, never blocking.
+    """The station's end: packed reports sent to the log process, never blocking.
 
     Args:
         path: the finished log's path (written as ``path + ".part"`` until closed).
         schemas, topics, metadata, attachments: as for :class:`~.writer.FlightLogWriter`.
         translator: what turns :meth:`submit_report`'s payloads into messages, if any.
-        buffer_bytes: encoded messages kept while the pipe is full before new ones are dropped.
+        buffer_bytes: packed reports kept while the pipe is full before new ones are dropped.
 
     Raises:
         ValueError: a topic names a schema that is not in ``schemas``.
@@ -114,12 +100,9 @@ class LogPipe:
         buffer_bytes: int = 32 << 20,
     ) -> None:
         check_topics(schemas, topics)
-        self._topics = tuple(topics)
-        self._numbers = {topic: number for number, topic in enumerate(self._topics)}
         self._buffer = bytearray()
         self._buffer_bytes = buffer_bytes
         self._dropped = 0
-        self._rejected = Rejections()
         self._failed = 0
         self._sent_s = -math.inf
         self._stats: LogStats | None = None
@@ -168,8 +151,7 @@ class LogPipe:
 
     @property
     def dropped(self) -> int:
-        """Messages (or whole reports) dropped so far: the pipe and the buffer were full, or
-        the process died."""
+        """Reports dropped so far: the pipe and the buffer were full, or the process died."""
         return self._dropped
 
     @property
@@ -178,57 +160,17 @@ class LogPipe:
         process); known once closed."""
         return self._failed
 
-    def submit(self, messages: Iterable[Message]) -> None:
-        """Encode ``messages`` (one tick's) and send them; never blocks.
-
-        A message that cannot be written is counted and said once per topic; a tick that
-        does not fit the buffer is dropped whole and counted.
-        """
-        records = []
-        for topic, log_time_ns, message in messages:
-            number = self._numbers.get(topic)
-            try:
-                if number is None:
-                    raise UnwritableError("unknown topic")
-                check_log_time(log_time_ns)
-            except UnwritableError as exc:
-                self._rejected.note(topic, str(exc))
-            else:
-                records.append((number, log_time_ns, message))
-        if not records:
-            return
-        try:
-            batch = encode_json(records)
-        except UnwritableError:  # which one: each on its own, then the good ones again
-            records = [record for record in records if self._writable(*record)]
-            if not records:
-                return
-            batch = _ENCODE(records)
-        self._enqueue(BATCH, batch, len(records))
-
     def submit_report(self, payload: bytes) -> None:
         """Send ``payload`` for the translator to turn into messages in the log process;
         never blocks. A report that does not fit the buffer is dropped and counted as one."""
-        self._enqueue(REPORT, payload, 1)
-
-    def _enqueue(self, kind: bytes, payload: bytes, records: int) -> None:
-        """Buffer one frame, and send the buffer when it is full enough or old enough."""
         if self._fd < 0 or len(self._buffer) + len(payload) > self._buffer_bytes:
-            self._dropped += records
+            self._dropped += 1
             return
-        self._frame(kind, payload)
+        self._frame(REPORT, payload)
         now = time.monotonic()
         if len(self._buffer) >= _SEND_BYTES or now - self._sent_s >= _SEND_PERIOD_S:
             self._sent_s = now
             self._send()
-
-    def _writable(self, number: int, _log_time_ns: int, message: Mapping[str, Any]) -> bool:
-        try:
-            encode_json(message)
-        except UnwritableError as exc:
-            self._rejected.note(self._topics[number], str(exc))
-            return False
-        return True
 
     def flush(self) -> None:
         """Put as much of the buffer into the pipe as it takes now (never blocks): the buffer
@@ -269,11 +211,13 @@ class LogPipe:
                 f"the flight log's process failed (exit {self._process.returncode}); "
                 "its .part file is left for `catenary log recover`"
             ) from None
+        # Dropped: messages the writer refused on closing, and reports (ticks) that never
+        # reached the pipe.
         self._stats = LogStats(
             path=Path(written["path"]),
             messages=written["messages"],
             dropped=written["dropped"] + self._dropped,
-            rejected=written["rejected"] + self._rejected.count,
+            rejected=written["rejected"],
             bytes=written["bytes"],
         )
         self._failed = written["failed"]
@@ -368,12 +312,9 @@ def serve(stream: BinaryIO, file: BinaryIO) -> tuple[LogStats, int] | None:
         attachments=options["attachments"],
         file=file,
     )
-    topics = list(options["topics"])
     reports = _Reports(options["translator"])
     for kind, payload in frames:
-        if kind == BATCH:
-            _write(writer, ((topics[n], t, m) for n, t, m in _DECODE(payload)))
-        elif kind == REPORT:
+        if kind == REPORT:
             _write(writer, reports.messages(payload))
         elif kind == CLOSE:
             return writer.close(pickle.loads(payload)), reports.failed

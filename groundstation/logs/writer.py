@@ -16,8 +16,8 @@ that the main thread has finished and closes the file itself.
 
 The thread is not a daemon: the interpreter waits for it, so the file is finished before the
 process exits. The station's flight log runs this writer in a process of its own
-(:mod:`groundstation.logs.pipe`), which submits the messages it decodes from the pipe,
-checked in the station by :func:`check_log_time` and :func:`encode_json`.
+(:mod:`groundstation.logs.pipe`), which submits the messages it makes of the station's
+packed reports.
 """
 
 from __future__ import annotations

@@ -1,12 +1,15 @@
 """LogPipe: the flight log written by its own process — round trip, rejections, a full pipe,
-a dead log process, and a station killed with SIGKILL (its whole process group)."""
+a dead log process, and a station killed with SIGKILL (its whole process group).
+
+The reports sent here are pickled lists of messages, which :class:`PickledMessages` unpickles
+in the log process: the pipe and the writer see exactly the messages a test chose."""
 
 from __future__ import annotations
 
 import json
-import logging
 import math
 import os
+import pickle
 import signal
 import subprocess
 import sys
@@ -28,7 +31,16 @@ TOPICS = {"/cf1/state": "s", "/cf2/state": "s", "/station/tick": "s"}
 SCHEMAS: dict[str, dict[str, Any]] = {"s": {"type": "object"}}
 
 
+class PickledMessages:
+    """A translator whose reports are pickled lists of messages (and raises on anything else,
+    as a translator with a bug would)."""
+
+    def messages(self, payload: bytes) -> list[tuple[str, int, dict[str, Any]]]:
+        return pickle.loads(payload)
+
+
 def open_pipe(path: Path, **kwargs: Any) -> LogPipe:
+    kwargs.setdefault("translator", PickledMessages())
     return LogPipe(
         path,
         schemas=SCHEMAS,
@@ -37,6 +49,10 @@ def open_pipe(path: Path, **kwargs: Any) -> LogPipe:
         attachments=[("mission.yaml", "text/yaml", b"name: test\n")],
         **kwargs,
     )
+
+
+def send(pipe: LogPipe, messages: list[tuple[str, int, Any]]) -> None:
+    pipe.submit_report(pickle.dumps(messages))
 
 
 def tick(k: int) -> list[tuple[str, int, dict[str, Any]]]:
@@ -66,7 +82,7 @@ def test_every_message_and_the_closing_metadata_reach_the_file(tmp_path: Path) -
     pipe = open_pipe(path)
     sent = [message for k in range(2000) for message in tick(k)]
     for k in range(2000):
-        pipe.submit(tick(k))
+        send(pipe, tick(k))
     stats = pipe.close({"metrics": {"json": "{}"}})
 
     assert stats.path == path and path.exists() and not Path(f"{path}.part").exists()
@@ -78,28 +94,19 @@ def test_every_message_and_the_closing_metadata_reach_the_file(tmp_path: Path) -
     assert pipe.close() is stats  # idempotent
 
 
-class TickTranslator:
-    """Turns a report ``b"<k>"`` into tick ``k``'s messages in the log process; raises for
-    anything else (a bug in a translator)."""
-
-    def messages(self, payload: bytes) -> list[tuple[str, int, dict[str, Any]]]:
-        return tick(int(payload))
-
-
-def test_reports_are_turned_into_messages_by_the_log_process_and_a_failing_one_is_counted(
+def test_a_report_the_translator_cannot_read_is_counted_and_the_flight_goes_on(
     tmp_path: Path,
 ) -> None:
     path = tmp_path / "flight.mcap"
-    pipe = open_pipe(path, translator=TickTranslator())
+    pipe = open_pipe(path)
     for k in range(500):
-        pipe.submit_report(str(k).encode())
+        send(pipe, tick(k))
         if k % 100 == 50:
-            pipe.submit_report(b"not a number")  # the translator raises: the flight goes on
-    pipe.submit(tick(500))  # messages sent as such still go the same way, in order
+            pipe.submit_report(b"not a pickle")  # the translator raises: the flight goes on
     stats = pipe.close()
 
-    assert (stats.messages, stats.dropped, stats.rejected, pipe.failed) == (3 * 501, 0, 0, 5)
-    assert read_all(path)[0] == [message for k in range(501) for message in tick(k)]
+    assert (stats.messages, stats.dropped, stats.rejected, pipe.failed) == (3 * 500, 0, 0, 5)
+    assert read_all(path)[0] == [message for k in range(500) for message in tick(k)]
 
 
 def test_a_writer_queue_that_fills_in_the_log_process_drops_nothing(tmp_path: Path) -> None:
@@ -116,35 +123,36 @@ def test_a_writer_queue_that_fills_in_the_log_process_drops_nothing(tmp_path: Pa
 
 
 def test_reports_without_a_translator_are_counted_as_failed(tmp_path: Path) -> None:
-    pipe = open_pipe(tmp_path / "flight.mcap")
-    pipe.submit_report(b"1")
-    pipe.submit(tick(2))
+    pipe = open_pipe(tmp_path / "flight.mcap", translator=None)
+    send(pipe, tick(1))
+    send(pipe, tick(2))
     stats = pipe.close()
-    assert (stats.messages, pipe.failed) == (3, 1)
+    assert (stats.messages, pipe.failed) == (0, 2)
 
 
 def test_unwritable_messages_are_counted_and_said_once_and_the_rest_of_the_tick_is_kept(
-    tmp_path: Path, caplog: pytest.LogCaptureFixture
+    tmp_path: Path, capfd: pytest.CaptureFixture[str]
 ) -> None:
     path = tmp_path / "flight.mcap"
     pipe = open_pipe(path)
-    with caplog.at_level(logging.WARNING, logger="groundstation.logs.writer"):
-        for k in range(3):
-            good, other, tick_message = tick(k)
-            pipe.submit(
-                [
-                    good,
-                    ("/cf2/state", other[1], {"x": math.nan}),  # NaN: not JSON
-                    ("/nowhere", other[1], {"k": k}),  # no such topic
-                    ("/station/tick", -1, tick_message[2]),  # before 1970: not MCAP
-                    ("/station/tick", tick_message[1], {"x": object()}),  # not JSON at all
-                ]
-            )
+    for k in range(3):
+        good, other, tick_message = tick(k)
+        send(
+            pipe,
+            [
+                good,
+                ("/cf2/state", other[1], {"x": math.nan}),  # NaN: not JSON
+                ("/nowhere", other[1], {"k": k}),  # no such topic
+                ("/station/tick", -1, tick_message[2]),  # before 1970: not MCAP
+                ("/station/tick", tick_message[1], {"x": object()}),  # not JSON at all
+            ],
+        )
     stats = pipe.close()
 
     assert (stats.messages, stats.rejected, stats.dropped) == (3, 12, 0)
     assert [message[2] for message in read_all(path)[0]] == [{"k": k, "x": k / 3} for k in range(3)]
-    warned = [r.getMessage() for r in caplog.records]
+    # The log process says it on its standard error, which it shares with ours.
+    warned = [line for line in capfd.readouterr().err.splitlines() if "not written" in line]
     assert len(warned) == 3  # once per topic, whatever the reason
     assert any("/cf2/state" in w and "NaN" in w for w in warned)
     assert any("/nowhere" in w and "unknown topic" in w for w in warned)
@@ -165,7 +173,7 @@ def test_a_stopped_log_process_never_blocks_the_station_and_drops_only_what_over
         def flood() -> None:
             nonlocal submitted
             while pipe.dropped == 0 or submitted < 30_000:
-                pipe.submit(tick(submitted))
+                send(pipe, tick(submitted))
                 submitted += 1
 
         flooding = threading.Thread(target=flood, daemon=True)
@@ -177,17 +185,17 @@ def test_a_stopped_log_process_never_blocks_the_station_and_drops_only_what_over
     stats = pipe.close()
 
     assert stats.dropped > 0
-    assert stats.messages + stats.dropped == 3 * submitted
+    assert stats.messages + 3 * stats.dropped == 3 * submitted  # a dropped report: 3 messages
     assert len(read_all(path)[0]) == stats.messages
 
 
 def test_a_dead_log_process_leaves_the_station_flying_and_close_says_so(tmp_path: Path) -> None:
     path = tmp_path / "flight.mcap"
     pipe = open_pipe(path)
-    pipe.submit(tick(0))
+    send(pipe, tick(0))
     os.kill(pipe.process_id, signal.SIGKILL)
     for k in range(1, 5000):  # into a pipe nobody reads: never raises, never blocks for long
-        pipe.submit(tick(k))
+        send(pipe, tick(k))
     with pytest.raises(OSError, match=r"flight log's process failed .* recover"):
         pipe.close()
     assert Path(f"{path}.part").exists()
@@ -195,15 +203,13 @@ def test_a_dead_log_process_leaves_the_station_flying_and_close_says_so(tmp_path
 
 STATION = """
 import sys, time
-from groundstation.logs.pipe import LogPipe, _write
-from groundstation.logs.writer import FlightLogWriter
-from tests.groundstation.logs.test_pipe import open_pipe, tick
+from tests.groundstation.logs.test_pipe import open_pipe, send, tick
 from pathlib import Path
 pipe = open_pipe(Path(sys.argv[1]))
 print(pipe.process_id, flush=True)
 k, next_s = 0, time.monotonic()
 while True:
-    pipe.submit(tick(k))
+    send(pipe, tick(k))
     print(k, time.monotonic(), flush=True)
     k += 1
     next_s += 1 / 120
