@@ -62,6 +62,14 @@ TIP_GAIN = 1.0
 ROLL_REST_TILT_RAD = 0.15
 ROLL_SLIDE_M = 0.03
 """A roll whose box moves this much further than tipping alone explains has slid (m)."""
+LANDED_HEIGHT_M = 0.1
+"""A quad lower than this (its mocap body, m) is on the floor."""
+LANDED_SPEED_M_S = 0.05
+"""A quad slower than this (m/s) is standing still."""
+LANDED_HOLD_S = 0.25
+"""How long both quads stay down and still before the landing counts as done (s)."""
+LANDED_TIMEOUT_S = 1.0
+"""How long after the landing's duration the station waits for both quads to be down (s)."""
 
 
 class State(Enum):
@@ -220,17 +228,42 @@ class TakeoffRunner(StepRunner):
 
 
 class LandRunner(StepRunner):
-    """High-level landing of both quads; their commanders stop the motors."""
+    """High-level landing of both quads; their commanders stop the motors.
+
+    Done once the landing's duration has passed and the mocap has seen both quads down
+    (below :data:`LANDED_HEIGHT_M`) and still (slower than :data:`LANDED_SPEED_M_S`) for
+    :data:`LANDED_HOLD_S`; failed if they are not down :data:`LANDED_TIMEOUT_S` later.
+    """
+
+    _down_since_s: float | None = None
 
     def _begin(self, now_s: float, estimator: Estimator) -> Command:
         self._enter(now_s, State.LANDING, "descending")
         return Command(high_level=HighLevel("land", 0.0, self.step.duration_s))
 
     def _tick(self, now_s: float, estimator: Estimator) -> Command:
-        if now_s - self.started_s >= self.step.duration_s + 1.0:
+        states = [estimator.vehicle(name, now_s) for name in VEHICLES]
+        down = all(
+            state is not None
+            and state.position[2] < LANDED_HEIGHT_M
+            and math.hypot(*state.velocity.tolist()) < LANDED_SPEED_M_S
+            for state in states
+        )
+        if not down:
+            self._down_since_s = None
+        elif self._down_since_s is None:
+            self._down_since_s = now_s
+        elapsed = now_s - self.started_s
+        if elapsed < self.step.duration_s:
+            return Command()
+        if self._down_since_s is not None and now_s - self._down_since_s >= LANDED_HOLD_S:
+            self._finish(now_s, True, "landed")
+        elif elapsed >= self.step.duration_s + LANDED_TIMEOUT_S:
             heights = [p[2] for p in _positions(estimator, now_s)]
-            ok = all(h < 0.1 for h in heights)
-            self._finish(now_s, ok, "landed" if ok else "still in the air")
+            ok = all(h < LANDED_HEIGHT_M for h in heights)
+            words = ", ".join(f"{h:.2f}" for h in heights)
+            reason = "landed, still moving" if ok else f"still in the air at {words} m"
+            self._finish(now_s, ok, reason)
         return Command()
 
 
