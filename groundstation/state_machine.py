@@ -64,8 +64,10 @@ ROLL_SLIDE_M = 0.03
 """A roll whose box moves this much further than tipping alone explains has slid (m)."""
 LANDED_HEIGHT_M = 0.1
 """A quad lower than this (its mocap body, m) is on the floor."""
-LANDED_SPEED_M_S = 0.05
-"""A quad slower than this (m/s) is standing still."""
+LANDED_DRIFT_M = 0.01
+"""A quad that stays this close (m) to where it came down is standing still (slower than
+4 cm/s over the hold): a bound on the distance, not on the speed estimate, which 1 mm of
+mocap noise alone keeps near 5 cm/s."""
 LANDED_HOLD_S = 0.25
 """How long both quads stay down and still before the landing counts as done (s)."""
 LANDED_TIMEOUT_S = 1.0
@@ -231,11 +233,13 @@ class LandRunner(StepRunner):
     """High-level landing of both quads; their commanders stop the motors.
 
     Done once the landing's duration has passed and the mocap has seen both quads down
-    (below :data:`LANDED_HEIGHT_M`) and still (slower than :data:`LANDED_SPEED_M_S`) for
-    :data:`LANDED_HOLD_S`; failed if they are not down :data:`LANDED_TIMEOUT_S` later.
+    (below :data:`LANDED_HEIGHT_M`) and still (within :data:`LANDED_DRIFT_M` of where they
+    came down) for :data:`LANDED_HOLD_S`; failed if they are not down
+    :data:`LANDED_TIMEOUT_S` later.
     """
 
     _down_since_s: float | None = None
+    _down_at: list[np.ndarray] | None = None
 
     def _begin(self, now_s: float, estimator: Estimator) -> Command:
         self._enter(now_s, State.LANDING, "descending")
@@ -243,16 +247,15 @@ class LandRunner(StepRunner):
 
     def _tick(self, now_s: float, estimator: Estimator) -> Command:
         states = [estimator.vehicle(name, now_s) for name in VEHICLES]
-        down = all(
-            state is not None
-            and state.position[2] < LANDED_HEIGHT_M
-            and math.hypot(*state.velocity.tolist()) < LANDED_SPEED_M_S
-            for state in states
-        )
+        here = [state.position for state in states if state is not None]
+        down = len(here) == len(states) and all(p[2] < LANDED_HEIGHT_M for p in here)
         if not down:
-            self._down_since_s = None
-        elif self._down_since_s is None:
-            self._down_since_s = now_s
+            self._down_since_s = self._down_at = None
+        elif self._down_at is None or any(
+            float(np.linalg.norm(p - q)) > LANDED_DRIFT_M
+            for p, q in zip(here, self._down_at, strict=True)
+        ):
+            self._down_since_s, self._down_at = now_s, here
         elapsed = now_s - self.started_s
         if elapsed < self.step.duration_s:
             return Command()

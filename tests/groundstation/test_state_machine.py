@@ -12,6 +12,7 @@ from groundstation.estimation import Estimator
 from groundstation.mission import load_mission
 from groundstation.mission.plan import box_geometry, build_plan, vehicle_profiles
 from groundstation.state_machine import (
+    LANDED_DRIFT_M,
     LANDED_HOLD_S,
     LANDED_TIMEOUT_S,
     Flight,
@@ -24,12 +25,13 @@ from groundstation.types import VEHICLES, Pose, vector
 MISSION = Path(__file__).parents[2] / "missions" / "hover.yaml"
 FRAME_S = 1.0 / 120.0
 
-Heights = Callable[[float], tuple[float, float]]
-"""Each quad's height (m) at a time since the landing began (s)."""
+Point = tuple[float, float, float]
+Positions = Callable[[float], tuple[Point, Point]]
+"""Each quad's position (m) at a time since the landing began (s)."""
 
 
-def fly_landing(heights: Heights, until_s: float = 10.0) -> tuple[LandRunner, float]:
-    """Run the hover mission's land step on poses at the given heights, frame by frame,
+def fly_landing(positions: Positions, until_s: float = 10.0) -> tuple[LandRunner, float]:
+    """Run the hover mission's land step on poses at the given positions, frame by frame,
     until it finishes. Returns the runner and the time it finished (s since it began)."""
     mission = load_mission(MISSION).mission
     step = next(step for step in build_plan(mission) if step.action == "land")
@@ -42,8 +44,8 @@ def fly_landing(heights: Heights, until_s: float = 10.0) -> tuple[LandRunner, fl
 
     def see(now_s: float) -> None:
         poses = {
-            name: Pose(vector((x, 0.0, z)), level)
-            for name, x, z in zip(VEHICLES, (-0.3, 0.3), heights(now_s), strict=True)
+            name: Pose(vector(point), level)
+            for name, point in zip(VEHICLES, positions(now_s), strict=True)
         }
         estimator.update(now_s, poses, {name: math.nan for name in VEHICLES})
 
@@ -60,15 +62,22 @@ def fly_landing(heights: Heights, until_s: float = 10.0) -> tuple[LandRunner, fl
     return runner, now
 
 
-def descent(duration_s: float, floor_m: float = 0.02) -> Heights:
-    """Both quads from 0.6 m down to the floor at a constant speed (0.17 m/s or more) in
-    ``duration_s``, then standing."""
+FLOOR_M = 0.02
 
-    def heights(t: float) -> tuple[float, float]:
-        z = floor_m + (0.6 - floor_m) * max(0.0, 1.0 - t / duration_s)
-        return z, z
 
-    return heights
+def height(t: float, duration_s: float) -> float:
+    """From 0.6 m down to the floor at a constant speed in ``duration_s``, then standing."""
+    return FLOOR_M + (0.6 - FLOOR_M) * max(0.0, 1.0 - t / duration_s)
+
+
+def descent(duration_s: float) -> Positions:
+    """Both quads straight down (:func:`height`)."""
+
+    def positions(t: float) -> tuple[Point, Point]:
+        z = height(t, duration_s)
+        return (-0.3, 0.0, z), (0.3, 0.0, z)
+
+    return positions
 
 
 def test_a_landing_is_done_once_both_quads_have_stood_still_for_the_hold() -> None:
@@ -80,16 +89,17 @@ def test_a_landing_is_done_once_both_quads_have_stood_still_for_the_hold() -> No
 
 
 def test_a_landing_waits_for_quads_still_coming_down() -> None:
-    # Down only at 3.4 s: the hold runs from when both are down and still.
+    # Down only at 3.4 s: the hold runs from when both are down and still. The last 1 cm of
+    # the descent (at 0.17 m/s) may count as standing.
     runner, done_s = fly_landing(descent(3.4))
     assert runner.success and runner.reason == "landed"
-    # The fit's windows see the last of the descent for a few frames after touch-down.
-    assert 3.4 + LANDED_HOLD_S <= done_s < 3.4 + LANDED_HOLD_S + 0.2
+    speed = (0.6 - FLOOR_M) / 3.4
+    assert 3.4 - LANDED_DRIFT_M / speed + LANDED_HOLD_S <= done_s <= 3.4 + LANDED_HOLD_S
 
 
 def test_one_quad_still_in_the_air_fails_the_landing_at_the_timeout() -> None:
-    def stuck(t: float) -> tuple[float, float]:
-        return descent(2.0)(t)[0], 0.3
+    def stuck(t: float) -> tuple[Point, Point]:
+        return (-0.3, 0.0, height(t, 2.0)), (0.3, 0.0, 0.3)
 
     runner, done_s = fly_landing(stuck)
     assert not runner.success
@@ -98,9 +108,9 @@ def test_one_quad_still_in_the_air_fails_the_landing_at_the_timeout() -> None:
 
 
 def test_a_quad_down_but_never_still_lands_at_the_timeout_and_says_so() -> None:
-    def sliding(t: float) -> tuple[float, float]:  # a quad rocking 1 cm at 2 Hz on the floor
-        z = descent(2.0)(t)[0]
-        return z, z + 0.01 * math.sin(2 * math.pi * 2.0 * t)
+    def sliding(t: float) -> tuple[Point, Point]:  # cf2 dragged along the floor at 10 cm/s
+        z = height(t, 2.0)
+        return (-0.3, 0.0, z), (0.3 + 0.1 * max(0.0, t - 2.0), 0.0, z)
 
     runner, done_s = fly_landing(sliding)
     assert runner.success and runner.reason == "landed, still moving"
