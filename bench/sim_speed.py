@@ -40,6 +40,7 @@ from groundstation.mission import load_mission
 from groundstation.station import Station, TickReport
 from sim.lab import SimLab
 from sim.onboard import FullState
+from sim.world import WorldSettings
 
 ROOT = Path(__file__).resolve().parent.parent
 MISSION = ROOT / "missions" / "drag_semicircle.yaml"
@@ -265,7 +266,9 @@ def main() -> None:
         runs = [measure(phase, seconds) for _ in range(args.runs)]
         rtf, physics, python = (statistics.median(column) for column in zip(*runs, strict=True))
         print(f"{label:<34} {rtf:>11.1f} {physics:>16.0f} {python:>15.0f}")
-    print(f"(median of {args.runs} runs; physics 500 Hz, 16 cable segments, mocap 120 Hz)\n")
+    segments = WorldSettings().cable_segments
+    print(f"(median of {args.runs} runs; physics 500 Hz, {segments} cable segments, mocap 120 Hz)")
+    print()
     contacts_table(args.contacts, args.runs)
 
 

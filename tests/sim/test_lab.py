@@ -178,7 +178,7 @@ def test_cable_force_on_each_end_and_contacts_are_reported(build_lab) -> None:
     truth = lab.truth()
     total = truth.vehicles["cf1"].cable_force_n + truth.vehicles["cf2"].cable_force_n
     assert total[2] == pytest.approx(-0.02 * 9.81, rel=0.05)  # the two ends carry the cable
-    assert truth.cable_points.shape == (17, 3)
+    assert truth.cable_points.shape == (lab.world.segments + 1, 3)
     assert truth.contacts == ()  # the box is far away
     with pytest.raises(KeyError, match="no vehicle 'cf3'"):
         lab.vehicle("cf3")

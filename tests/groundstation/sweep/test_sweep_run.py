@@ -141,7 +141,9 @@ def test_catenary_sweep_flies_locally_and_resumes(
         "exit_code", "wall_s", "worker",
     ]  # fmt: skip
     durations = {r["plan[1].duration_s"]: float(r["duration_s"]) for r in rows}
-    assert durations["0.4"] == pytest.approx(durations["0.2"] + 0.2, abs=0.02)
+    # The hold's 0.2 s more, give or take the few frames by which the landing (done once the
+    # mocap has seen both quads settle on the floor) ends sooner or later in the other flight.
+    assert durations["0.4"] == pytest.approx(durations["0.2"] + 0.2, abs=0.05)
     assert all(r["success"] == "true" and r["reason"].startswith("completed") for r in rows)
     code, stdout, _ = run(["sweep", str(sweep), "-o", str(out), "--resume"], capsys)
     assert code == 0 and "0 flights flown" in stdout and "2 already there" in stdout
