@@ -343,4 +343,9 @@ def main(argv: Sequence[str]) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    code = main(sys.argv[1:])
+    # The file is written, synced and renamed, and the stats are sent: leave without the
+    # interpreter's teardown (~30 ms of freeing modules), which the station would wait for.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
