@@ -45,12 +45,11 @@ class WorldSettings:
 
     Attributes:
         physics_rate_hz: physics steps per second (the onboard controllers run at this rate).
-        cable_segments: rigid segments in the cable chain. Twelve (8.3 cm each, a chain of
-            45 degrees of freedom with both quads) keep the hanging chain's joints within
-            3 mm of the analytic catenary and its pull on the quads within 0.2 %; every
-            contact's rows cost one pass over the whole chain, so sixteen took a third more
-            physics for paper-table figures within the spread that 13, 14 and 16 segments
-            give (docs/simulation.md, "Speed").
+        cable_segments: rigid segments in the cable chain. Fewer would be cheaper (every
+            contact's rows cost a pass over the whole chain: 12 took a third less physics)
+            but move where the box slides or tips: with 12, three cells of 16 of the
+            friction sweep (docs/sweeps.md) disagreed with the quasi-static limit, with 14
+            one, with 16 none.
         solver_iterations: contact solver iterations per step (joints need none). The
             cable's contacts converge in 6–10, but the box's pivot edge needs more when it
             is rolled: with 15 the drag-then-roll slid instead of tipping on 4 of 8 seeds
@@ -59,7 +58,7 @@ class WorldSettings:
     """
 
     physics_rate_hz: float = 500.0
-    cable_segments: int = 12
+    cable_segments: int = 16
     solver_iterations: int = 30
 
 
