@@ -23,11 +23,10 @@ import numpy as np
 
 from groundstation.catenary import solve_sinhc
 from groundstation.constants import GRAVITY_M_S2
+from groundstation.types import vector
 
 DEFAULT_MAX_SPAN_RATIO = 0.95
 """Largest span commanded, as a fraction of the cable length: near-taut cables are stiff."""
-
-_E3 = np.array([0.0, 0.0, 1.0])
 
 
 @dataclass(frozen=True, slots=True)
@@ -151,6 +150,20 @@ def formation_targets(
     Raises:
         ValueError: unless 0 < span < length.
     """
+    quads = formation_target_floats(reference, length_m, linear_density_kg_m)
+    cf1, cf2 = (QuadReference(*(vector(v) for v in quad)) for quad in quads)
+    return cf1, cf2
+
+
+Vec3 = tuple[float, float, float]
+QuadFloats = tuple[Vec3, Vec3, Vec3, Vec3]
+"""A quad's position, velocity, acceleration and cable force, as in :class:`QuadReference`."""
+
+
+def formation_target_floats(
+    reference: FormationReference, length_m: float, linear_density_kg_m: float
+) -> tuple[QuadFloats, QuadFloats]:
+    """:func:`formation_targets` on plain floats (the tick's path, no small arrays)."""
     sag = sag_profile(reference.span_m, length_m)
     psi, dpsi, ddpsi = (
         reference.yaw_rad,
@@ -158,33 +171,41 @@ def formation_targets(
         reference.yaw_acceleration_rad_s2,
     )
     s, ds, dds = reference.span_m, reference.span_rate_m_s, reference.span_acceleration_m_s2
-    e = np.array([math.cos(psi), math.sin(psi), 0.0])
-    n = np.array([-math.sin(psi), math.cos(psi), 0.0])
+    # ê = (cos ψ, sin ψ, 0) along the cable plane, n̂ = (−sin ψ, cos ψ, 0) across it.
+    ex, ey = math.cos(psi), math.sin(psi)
+    nx, ny = -ey, ex
 
     dz = sag.sag_m
     dz_rate = sag.dsag_dspan * ds
     dz_acc = sag.d2sag_dspan2 * ds * ds + sag.dsag_dspan * dds
 
-    c = np.asarray(reference.lowest_point, dtype=float)
-    c_vel = np.asarray(reference.lowest_point_velocity, dtype=float)
-    c_acc = np.asarray(reference.lowest_point_acceleration, dtype=float)
-    offset = s / 2.0 * e
-    offset_vel = ds / 2.0 * e + s / 2.0 * dpsi * n
-    offset_acc = dds / 2.0 * e + ds * dpsi * n + s / 2.0 * (ddpsi * n - dpsi * dpsi * e)
+    # The offset of cf2 from the lowest point's vertical, s/2 ê, and its derivatives.
+    half = s / 2.0
+    offset = (half * ex, half * ey)
+    a, b = ds / 2.0, half * dpsi
+    offset_vel = (a * ex + b * nx, a * ey + b * ny)
+    a, b, spin = dds / 2.0, ds * dpsi, dpsi * dpsi
+    offset_acc = (
+        a * ex + b * nx + half * (ddpsi * nx - spin * ex),
+        a * ey + b * ny + half * (ddpsi * ny - spin * ey),
+    )
 
     # Equal heights: each end carries half the cable's weight and an inward pull λ g a (§2.6).
     weight = linear_density_kg_m * GRAVITY_M_S2
-    inward = weight * sag.parameter_m * e
-    down = -weight * length_m / 2.0 * _E3
+    inward = weight * sag.parameter_m
+    down = -weight * length_m / 2.0
 
+    (cx, cy, cz) = reference.lowest_point.tolist()
+    (vx, vy, vz) = reference.lowest_point_velocity.tolist()
+    (ax, ay, az) = reference.lowest_point_acceleration.tolist()
     quads = []
     for sign in (-1.0, 1.0):
         quads.append(
-            QuadReference(
-                position=c + sign * offset + dz * _E3,
-                velocity=c_vel + sign * offset_vel + dz_rate * _E3,
-                acceleration=c_acc + sign * offset_acc + dz_acc * _E3,
-                cable_force=-sign * inward + down,
+            (
+                (cx + sign * offset[0], cy + sign * offset[1], cz + dz),
+                (vx + sign * offset_vel[0], vy + sign * offset_vel[1], vz + dz_rate),
+                (ax + sign * offset_acc[0], ay + sign * offset_acc[1], az + dz_acc),
+                (-sign * inward * ex, -sign * inward * ey, down),
             )
         )
     return quads[0], quads[1]

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from groundstation.formation import FormationReference, clamp_span, formation_targets
+from groundstation.formation import FormationReference, clamp_span, formation_target_floats
 from groundstation.trajectories import time_scaling
 from groundstation.types import Setpoint, vector
 
@@ -76,13 +76,15 @@ def formation_setpoints(
             reference.lowest_point_acceleration, reference.yaw_rate_rad_s,
             reference.yaw_acceleration_rad_s2,
         )  # fmt: skip
-    quads = formation_targets(reference, length_m, linear_density_kg_m)
+    quads = formation_target_floats(reference, length_m, linear_density_kg_m)
     return {
         name: Setpoint(
-            vector(quad.position),
-            vector(quad.velocity),
-            vector(quad.acceleration - quad.cable_force / mass),
+            vector(position),
+            vector(velocity),
+            vector(tuple(a - f / mass for a, f in zip(acceleration, force, strict=True))),
             yaw_rad,
         )
-        for name, quad, mass in zip(("cf1", "cf2"), quads, masses_kg, strict=True)
+        for name, (position, velocity, acceleration, force), mass in zip(
+            ("cf1", "cf2"), quads, masses_kg, strict=True
+        )
     }

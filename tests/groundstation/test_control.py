@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from groundstation.box import BoxGeometry, BoxReference, ContactGeometry, contact_points
 from groundstation.control.box_control import BoxController, Placer, placement_setpoints
 from groundstation.control.free_flight import FormationMove, FormationPose, formation_setpoints
+from groundstation.formation import FormationReference, formation_targets
 from groundstation.mission.schema import ControllerSpec
 from groundstation.types import BoxState, vector
 
@@ -122,3 +123,22 @@ def test_formation_setpoints_never_ask_a_taut_span() -> None:
     setpoints = formation_setpoints(move.reference(0.5), 1.0, 0.01, (0.13, 0.13), 0.95)
     gap = setpoints["cf2"].position - setpoints["cf1"].position
     assert np.hypot(gap[0], gap[1]) == pytest.approx(0.95)
+
+
+def test_formation_setpoints_feed_the_cable_force_forward() -> None:
+    # A moving, turning, widening reference: a = a_ref − F / m for each quad (reference §3.2).
+    reference = FormationReference(
+        vector((0.1, -0.2, 0.35)), 0.7, 0.62, vector((0.05, -0.02, 0.01)),
+        vector((0.01, 0.02, -0.03)), 0.3, -0.1, 0.05, 0.02,
+    )  # fmt: skip
+    masses = (0.13, 0.15)
+    quads = formation_targets(reference, 1.0, 0.01)
+    setpoints = formation_setpoints(reference, 1.0, 0.01, masses, 0.95, yaw_rad=0.4)
+    for name, quad, mass in zip(("cf1", "cf2"), quads, masses, strict=True):
+        setpoint = setpoints[name]
+        assert setpoint.position.tolist() == quad.position.tolist()
+        assert setpoint.velocity.tolist() == quad.velocity.tolist()
+        expected = quad.acceleration - quad.cable_force / mass
+        assert setpoint.acceleration == pytest.approx(expected, abs=1e-15)
+        assert quad.cable_force[2] == pytest.approx(-0.01 * 9.81 / 2)  # half the cable's weight
+        assert setpoint.yaw_rad == 0.4
