@@ -238,8 +238,8 @@ class LandRunner(StepRunner):
     :data:`LANDED_TIMEOUT_S` later.
     """
 
-    _down_since_s: float | None = None
-    _down_at: list[np.ndarray] | None = None
+    _down: tuple[float, list[np.ndarray]] | None = None
+    """Since when (s) and where both quads have stood down and still, if they have."""
 
     def _begin(self, now_s: float, estimator: Estimator) -> Command:
         self._enter(now_s, State.LANDING, "descending")
@@ -250,16 +250,16 @@ class LandRunner(StepRunner):
         here = [state.position for state in states if state is not None]
         down = len(here) == len(states) and all(p[2] < LANDED_HEIGHT_M for p in here)
         if not down:
-            self._down_since_s = self._down_at = None
-        elif self._down_at is None or any(
+            self._down = None
+        elif self._down is None or any(
             float(np.linalg.norm(p - q)) > LANDED_DRIFT_M
-            for p, q in zip(here, self._down_at, strict=True)
+            for p, q in zip(here, self._down[1], strict=True)
         ):
-            self._down_since_s, self._down_at = now_s, here
+            self._down = (now_s, here)
         elapsed = now_s - self.started_s
         if elapsed < self.step.duration_s:
             return Command()
-        if self._down_since_s is not None and now_s - self._down_since_s >= LANDED_HOLD_S:
+        if self._down is not None and now_s - self._down[0] >= LANDED_HOLD_S:
             self._finish(now_s, True, "landed")
         elif elapsed >= self.step.duration_s + LANDED_TIMEOUT_S:
             heights = [p[2] for p in _positions(estimator, now_s)]

@@ -103,7 +103,7 @@ class EmulatedMocap:
     def next_due_s(self) -> float:
         """The clock time from which the next frame may be captured (s): its capture time,
         less a rounding slack (the clock is a multiple of a physics step)."""
-        return self._next_index * self.period_s - 1e-12
+        return self.next_frame_time_s - 1e-12
 
     def capture(self) -> MocapFrame:
         """The next frame, from the recorded history (call once the clock reaches
