@@ -8,7 +8,7 @@ Build it from a mission, then advance it one mocap frame at a time::
     cf1.takeoff(0.5, 3.0)
     while lab.time_s < 5.0:
         frame = lab.step_to_next_frame()   # MocapFrame: poses of cf1, cf2, box (some may be absent)
-    truth = lab.truth()                    # exact state, cable shape, contacts, end tensions
+    truth = lab.truth()                    # exact state, cable shape, contacts (end tensions when measured)
 
 The lab owns its clock: ``step_to_next_frame`` runs the physics (and each quad's onboard
 firmware, at the physics rate) up to the next mocap capture time and returns that frame. It
@@ -62,7 +62,8 @@ class VehicleTruth:
         quaternion_xyzw: attitude.
         angular_velocity_body: body rates (rad/s).
         thrust_n: collective thrust the motors produce now.
-        cable_force_n: force of the cable on the quad at its centre of mass.
+        cable_force_n: force of the cable on the quad at its centre of mass; None unless the
+            lab measures it (``WorldSettings(cable_force_sensors=True)``).
     """
 
     position: np.ndarray
@@ -70,7 +71,7 @@ class VehicleTruth:
     quaternion_xyzw: np.ndarray
     angular_velocity_body: np.ndarray
     thrust_n: float
-    cable_force_n: np.ndarray
+    cable_force_n: np.ndarray | None
 
 
 @dataclass(frozen=True, slots=True)
@@ -306,7 +307,9 @@ class SimLab:
                 quaternion_xyzw=np.array(state.quaternion_xyzw),
                 angular_velocity_body=np.array(state.angular_velocity_body),
                 thrust_n=actuation.thrust_n if actuation else 0.0,
-                cable_force_n=self._cable_force(index),
+                cable_force_n=(
+                    self._cable_force(index) if self.settings.cable_force_sensors else None
+                ),
             )
         position, orientation = pybullet.getBasePositionAndOrientation(
             self.world.box, physicsClientId=client

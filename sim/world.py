@@ -37,6 +37,9 @@ _SEGMENT_INERTIA_FACTOR = 100.0
 CABLE_JOINT_DAMPING_N_M_S = 1e-4
 """Damping of the cable's ball joints (N·m·s/rad): the cable's internal (bending) friction."""
 _FLOOR_MARGIN_M = 1.0
+_ROBOT_GROUP = 1 << 2
+"""Collision group of the robot's links: Bullet's default groups are 1 (dynamic bodies) and 2
+(static ones), and every default mask includes this bit."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -55,11 +58,17 @@ class WorldSettings:
             is rolled: with 15 the drag-then-roll slid instead of tipping on 4 of 8 seeds
             (3 of 8 with 30, both before the box steps closed in level), and a residual
             threshold of 1e-4 nearly doubled the drag's yaw error.
+        cable_force_sensors: measure the cable's pull on each quad (the reaction in the ball
+            joints at the cable's two ends, :attr:`sim.lab.VehicleTruth.cable_force_n`). Off
+            by default: Bullet then runs a second articulated-body pass over the whole chain
+            every step, about a quarter of a step in free flight (26 against 20 µs). It only
+            observes: the motion is bit-identical with or without it.
     """
 
     physics_rate_hz: float = 500.0
     cable_segments: int = 16
     solver_iterations: int = 30
+    cable_force_sensors: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -165,6 +174,9 @@ def build_world(
     tiles = _build_floor(client, mission)
     box = _build_box(client, mission, box_pose)
     robot = _build_robot(client, mission, profiles, cable_points, settings.cable_segments)
+    if settings.cable_force_sensors:
+        for joint in (0, settings.cable_segments):
+            pybullet.enableJointForceTorqueSensor(robot, joint, True, physicsClientId=client)
     length = mission.cable.length_m / settings.cable_segments
     return World(client, robot, box, tiles, settings.cable_segments, length)
 
@@ -317,8 +329,15 @@ def _build_robot(
             angularDamping=0.0,
             physicsClientId=client,
         )
-    for joint in (0, segments):
-        pybullet.enableJointForceTorqueSensor(robot, joint, True, physicsClientId=client)
+    # The robot's links never collide with one another (its self-collision is off), but the
+    # broadphase would still pair every two whose boxes overlap, each cable segment with its
+    # neighbours, and the narrowphase would turn each pair down every step. A collision group
+    # of its own that its mask leaves out keeps those pairs out of the broadphase; the floor
+    # (static) and the box still pair with every link, so no contact changes.
+    for link in range(-1, links):
+        pybullet.setCollisionFilterGroupMask(
+            robot, link, _ROBOT_GROUP, ~_ROBOT_GROUP, physicsClientId=client
+        )
     return robot
 
 

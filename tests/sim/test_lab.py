@@ -9,15 +9,18 @@ import pytest
 
 from sim.lab import SimLab
 from sim.onboard import FullState, SupervisorState
+from sim.world import WorldSettings
 from tests.sim.conftest import make_mission
 
 pytestmark = pytest.mark.slow
 
 
-def flying_lab(build_lab, **mission) -> SimLab:
+def flying_lab(build_lab, settings: WorldSettings | None = None, **mission) -> SimLab:
     """Both quads hovering at 0.6 m under low-level setpoints, cable hanging."""
     starts = (np.array([-0.3, 0.0, 0.6]), np.array([0.3, 0.0, 0.6]))
-    lab = build_lab(make_mission(**mission), start_positions=starts, box_pose=(1.5, 1.5, 0.0))
+    lab = build_lab(
+        make_mission(**mission), start_positions=starts, box_pose=(1.5, 1.5, 0.0), settings=settings
+    )
     for name in ("cf1", "cf2"):
         lab.vehicle(name).arm()
     stream(lab, starts, 1.0)
@@ -174,7 +177,7 @@ def test_same_seed_same_run_other_seed_other_noise(build_lab) -> None:
 
 
 def test_cable_force_on_each_end_and_contacts_are_reported(build_lab) -> None:
-    lab = flying_lab(build_lab, density=0.02)
+    lab = flying_lab(build_lab, WorldSettings(cable_force_sensors=True), density=0.02)
     truth = lab.truth()
     total = truth.vehicles["cf1"].cable_force_n + truth.vehicles["cf2"].cable_force_n
     assert total[2] == pytest.approx(-0.02 * 9.81, rel=0.05)  # the two ends carry the cable

@@ -21,6 +21,7 @@ from groundstation.constants import GRAVITY_M_S2
 from groundstation.mission import load_mission
 from sim.lab import SimLab
 from sim.onboard import FullState
+from sim.world import WorldSettings
 from tests.sim.conftest import BOX, make_mission, wrapped_start, zoned_mission
 
 pytestmark = pytest.mark.slow
@@ -39,8 +40,15 @@ def hold(lab, targets, duration_s: float, feedforward=((0, 0, 0), (0, 0, 0))) ->
 
 
 def airborne_lab(build_lab, span: float, **mission):
+    """Both quads armed at ``HEIGHT``, ``span`` apart, the cable hanging; the lab measures
+    the cable's pull on each."""
     starts = (np.array([-span / 2, 0, HEIGHT]), np.array([span / 2, 0, HEIGHT]))
-    lab = build_lab(make_mission(**mission), start_positions=starts, box_pose=(2.0, 2.0, 0.0))
+    lab = build_lab(
+        make_mission(**mission),
+        start_positions=starts,
+        box_pose=(2.0, 2.0, 0.0),
+        settings=WorldSettings(cable_force_sensors=True),
+    )
     for name in ("cf1", "cf2"):
         lab.vehicle(name).arm()
     return lab, starts
@@ -110,6 +118,53 @@ def box_scenario(build_lab, friction: float, contact_height: float, profile: str
     for name in ("cf1", "cf2"):
         lab.vehicle(name).arm()
     return lab, starts
+
+
+def test_measuring_the_pull_or_pairing_the_robot_s_own_links_changes_no_motion(build_lab) -> None:
+    """The joint sensors only observe, and the robot's own collision group only keeps pairs
+    of its links (which never collide) out of the broadphase: with either changed, a take-off
+    off the floor and a pull on the box move every body exactly as before."""
+
+    def take_off(lab: SimLab) -> np.ndarray:
+        for name in ("cf1", "cf2"):
+            lab.vehicle(name).arm()
+            lab.vehicle(name).takeoff(0.5, 1.5)
+        lab.run_for(2.0)
+        return lab.truth().cable_points
+
+    def pull(lab: SimLab) -> np.ndarray:
+        starts, _, _ = wrapped_start(0.1)
+        for name in ("cf1", "cf2"):
+            lab.vehicle(name).arm()
+        tilts = pull_forward(lab, starts, 0.1, 1.5, leg_pull_n=0.3)
+        box = lab.truth().box
+        return np.concatenate([lab.truth().cable_points.ravel(), box.position, tilts])
+
+    def motion(settings: WorldSettings | None = None, default_group: bool = False) -> np.ndarray:
+        starts, polyline, _ = wrapped_start(0.1)
+        labs = (
+            build_lab(make_mission(), settings=settings),
+            build_lab(
+                make_mission(friction=0.8),
+                start_positions=starts,
+                cable_points=polyline,
+                box_pose=(0.0, 0.0, 0.0),
+                settings=settings,
+            ),
+        )
+        if default_group:  # Bullet's own group and mask for a dynamic body
+            for lab in labs:
+                for link in range(-1, lab.world.segments + 1):
+                    pybullet.setCollisionFilterGroupMask(
+                        lab.world.robot, link, 1, -1, physicsClientId=lab.world.client
+                    )
+        lifted = take_off(labs[0])
+        assert lifted[:, 2].min() > 0.05  # the cable left the floor
+        return np.concatenate([lifted.ravel(), pull(labs[1])])
+
+    shipped = motion()
+    assert np.array_equal(motion(WorldSettings(cable_force_sensors=True)), shipped)
+    assert np.array_equal(motion(default_group=True), shipped)
 
 
 def test_pulled_low_the_box_slides_on_low_friction(build_lab) -> None:
