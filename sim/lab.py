@@ -8,7 +8,7 @@ Build it from a mission, then advance it one mocap frame at a time::
     cf1.takeoff(0.5, 3.0)
     while lab.time_s < 5.0:
         frame = lab.step_to_next_frame()   # MocapFrame: poses of cf1, cf2, box (some may be absent)
-    truth = lab.truth()                    # exact state, cable shape, contacts (end tensions when measured)
+    truth = lab.truth()                    # exact state, cable shape, contacts, pulls if measured
 
 The lab owns its clock: ``step_to_next_frame`` runs the physics (and each quad's onboard
 firmware, at the physics rate) up to the next mocap capture time and returns that frame. It
