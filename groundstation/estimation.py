@@ -90,6 +90,10 @@ class BodyTracker:
         self._times = np.empty(64)
         self._points = np.empty((64, 3))
         self._start = self._end = 0
+        # The same times as floats, and where the velocity's window starts: the windows only
+        # ever move forward, so each bound is found by stepping on from the last one.
+        self._time_list: list[float] = []
+        self._recent = 0
         self.pose: Pose | None = None
         self.last_seen_s: float | None = None
         self.velocity = _ZERO
@@ -104,14 +108,21 @@ class BodyTracker:
         end = self._end
         self._times[end] = time_s
         self._points[end] = pose.position
+        self._time_list.append(time_s)
         self._end = end = end + 1
-        times = self._times[self._start : end]
-        stale = int(times.searchsorted(time_s - self._acceleration_window_s))
-        self._start += stale
-        times, points = times[stale:], self._points[self._start : end]
+        listed, start, recent = self._time_list, self._start, self._recent
+        oldest = time_s - self._acceleration_window_s
+        while listed[start] < oldest:  # the first sample at or after it (the new one is)
+            start += 1
+        newest = time_s - self._velocity_window_s
+        recent = max(recent, start)
+        while listed[recent] < newest:
+            recent += 1
+        self._start, self._recent = start, recent
+        times, points = self._times[start:end], self._points[start:end]
         # One set of offsets for both fits: the velocity's window is the newest part.
         offsets = np.rint((times - time_s) * 1e6)
-        recent = int(times.searchsorted(time_s - self._velocity_window_s))
+        recent -= start
         if len(times) >= 5 and len(times) - recent >= 2:
             self.velocity, self.acceleration = _fit_velocity_and_acceleration(
                 offsets, points, recent
@@ -133,6 +144,8 @@ class BodyTracker:
         times[:count] = self._times[start:end]
         points[:count] = self._points[start:end]
         self._times, self._points, self._start, self._end = times, points, 0, count
+        del self._time_list[:start]
+        self._recent -= start
 
     def age_s(self, now_s: float) -> float:
         """Time since the body was last seen (inf if never)."""
@@ -149,28 +162,45 @@ class TensionEstimator:
         self._mass = mass_kg
         self._tau = time_constant_s
         self._last_s: float | None = None
-        self.force_n: np.ndarray | None = None
+        self._force: tuple[float, float, float] | None = None
+        self._force_vector: np.ndarray | None = None
+
+    @property
+    def force_n(self) -> np.ndarray | None:
+        """The estimate (N, world), None until a thrust is known."""
+        if self._force_vector is None and self._force is not None:
+            self._force_vector = vector(self._force)  # made when read, not every tick
+        return self._force_vector
+
+    @property
+    def magnitude_n(self) -> float:
+        """|F| (N), nan until a thrust is known."""
+        return math.nan if self._force is None else math.hypot(*self._force)
 
     def update(self, time_s: float, tracker: BodyTracker, thrust_n: float) -> None:
         """Fold in one tick; a NaN thrust (unknown) leaves the estimate unchanged."""
         if tracker.pose is None or not math.isfinite(thrust_n):
             return
-        rows = tracker.pose.rotation_rows()
+        x, y, z, w = tracker.pose.quaternion_xyzw.tolist()
         ax, ay, az = tracker.acceleration.tolist()
         m = self._mass
+        # R e3, the body z axis in the world frame: the last column of the rotation.
         raw = (
-            m * ax - thrust_n * rows[0][2],
-            m * ay - thrust_n * rows[1][2],
-            m * (az + GRAVITY_M_S2) - thrust_n * rows[2][2],
+            m * ax - thrust_n * (2 * (x * z + w * y)),
+            m * ay - thrust_n * (2 * (y * z - w * x)),
+            m * (az + GRAVITY_M_S2) - thrust_n * (1 - 2 * (x * x + y * y)),
         )
-        if self.force_n is None or self._last_s is None:
-            self.force_n = vector(raw)
+        if self._force is None or self._last_s is None:
+            self._force = raw
         else:
             blend = min(1.0, (time_s - self._last_s) / self._tau)
-            fx, fy, fz = self.force_n.tolist()
-            self.force_n = vector(
-                (fx + blend * (raw[0] - fx), fy + blend * (raw[1] - fy), fz + blend * (raw[2] - fz))
+            fx, fy, fz = self._force
+            self._force = (
+                fx + blend * (raw[0] - fx),
+                fy + blend * (raw[1] - fy),
+                fz + blend * (raw[2] - fz),
             )
+        self._force_vector = None
         self._last_s = time_s
 
 
@@ -187,7 +217,12 @@ class BoxYaw:
 
     def update(self, pose: Pose) -> float:
         first, second, third = pose.rotation_rows()
-        axis = min(range(3), key=lambda k: abs(third[k]))
+        lows = abs(third[0]), abs(third[1]), abs(third[2])
+        # The first of the least vertical axes, as min() would pick it.
+        if lows[0] <= lows[1] and lows[0] <= lows[2]:
+            axis = 0
+        else:
+            axis = 1 if lows[1] <= lows[2] else 2
         heading = math.atan2(second[axis], first[axis])
         quarter = math.pi / 2
         turns = round((self.yaw_rad - heading) / quarter)
@@ -214,12 +249,18 @@ class SteadyTilt:
         self._moving_cos = math.cos(moving_rad)
 
     def update(self, pose: Pose) -> None:
-        rows = pose.rotation_rows()
-        axis = max(range(3), key=lambda k: abs(rows[2][k]))
-        sign = math.copysign(1.0, rows[2][axis])
-        up = (rows[0][axis] * sign, rows[1][axis] * sign, rows[2][axis] * sign)
+        first, second, third = pose.rotation_rows()
+        highs = abs(third[0]), abs(third[1]), abs(third[2])
+        # The first of the most vertical axes, as max() would pick it.
+        if highs[0] >= highs[1] and highs[0] >= highs[2]:
+            axis = 0
+        else:
+            axis = 1 if highs[1] >= highs[2] else 2
+        sign = math.copysign(1.0, third[axis])
+        up = (first[axis] * sign, second[axis] * sign, third[axis] * sign)
         count = max(len(self._ups), 1)
-        mx, my, mz = (total / count for total in self._sum)
+        sx, sy, sz = self._sum
+        mx, my, mz = sx / count, sy / count, sz / count
         moving = bool(self._ups) and up[0] * mx + up[1] * my + up[2] * mz < (
             self._moving_cos * math.sqrt(mx * mx + my * my + mz * mz)
         )
@@ -330,6 +371,10 @@ class Estimator:
     def cable_force(self, name: str) -> np.ndarray | None:
         """Estimated force of the cable on a quad (N, world), None until thrust is known."""
         return self.tensions[name].force_n
+
+    def tension_n(self, name: str) -> float:
+        """The magnitude of :meth:`cable_force` (N), nan until thrust is known."""
+        return self.tensions[name].magnitude_n
 
     def last_seen(self) -> dict[str, float | None]:
         """When each body was last seen (s), for the safety monitor."""

@@ -613,12 +613,9 @@ class Station:
         carries what the estimate would count as the cable's pull)."""
         tensions = {}
         for name in VEHICLES:
-            force = self.estimator.cable_force(name)
             status = statuses.get(name)
             flying = status is not None and status.flying
-            tensions[name] = (
-                math.nan if force is None or not flying else math.hypot(*force.tolist())
-            )
+            tensions[name] = self.estimator.tension_n(name) if flying else math.nan
         return tensions
 
     def _publish(
