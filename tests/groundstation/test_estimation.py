@@ -111,6 +111,7 @@ def test_box_yaw_is_continuous_and_survives_a_roll() -> None:
 def test_tension_estimate_recovers_a_steady_cable_pull() -> None:
     tracker = BodyTracker()
     tension = TensionEstimator(mass_kg=0.13)
+    assert tension.force_n is None and math.isnan(tension.magnitude_n)
     pull = np.array([0.1, -0.05, -0.2])
     # Hovering still: the thrust vector balances weight and the cable's pull, tilting the quad.
     thrust_vector = np.array([0.0, 0.0, 0.13 * 9.81]) - pull
@@ -119,6 +120,9 @@ def test_tension_estimate_recovers_a_steady_cable_pull() -> None:
         t = k / RATE
         tracker.update(t, pose((0, 0, 1), tilt))
         tension.update(t, tracker, float(np.linalg.norm(thrust_vector)))
+    assert tension.force_n == pytest.approx(pull, abs=1e-6)
+    assert tension.magnitude_n == pytest.approx(np.linalg.norm(pull), abs=1e-6)
+    tension.update(1.0, tracker, math.nan)  # an unknown thrust changes nothing
     assert tension.force_n == pytest.approx(pull, abs=1e-6)
 
 
