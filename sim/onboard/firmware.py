@@ -21,7 +21,6 @@ control loop assumes ``step`` is called at ``rate_hz``.
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass
 from typing import Literal, NamedTuple
 
 from groundstation.vehicles import VehicleProfile
@@ -87,9 +86,9 @@ MOTORS_OFF = Actuation(0.0, (0.0, 0.0, 0.0), False)
 """The actuation of a quad whose motors are stopped."""
 
 
-@dataclass(frozen=True, slots=True)
-class FirmwareStatus:
-    """A snapshot of the supervisor, as the station would read it from telemetry.
+class FirmwareStatus(NamedTuple):
+    """A snapshot of the supervisor, as the station would read it from telemetry (a named
+    tuple: the simulated fleet reads one of each quad every frame).
 
     Attributes:
         state: supervisor state.
@@ -158,24 +157,26 @@ class Firmware:
     def status(self) -> FirmwareStatus:
         """The supervisor's state as of the last step and command."""
         state = self._state
-        age = None if self._low_level_t_s is None else self._last_t_s - self._low_level_t_s
+        sent = self._low_level_t_s
         return FirmwareStatus(
-            state=state,
-            armed=self._armed,
-            flying=self._flying,
-            locked=state is SupervisorState.LOCKED,
-            priority=self._priority,
-            thrust_n=self._thrust_n,
-            setpoint_age_s=age,
+            state,
+            self._armed,
+            self._flying,
+            state is _LOCKED,
+            self._priority,
+            self._thrust_n,
+            None if sent is None else self._last_t_s - sent,
         )
 
     @property
     def _flying(self) -> bool:
-        return self._state in (SupervisorState.FLYING, SupervisorState.WARNING_LEVEL_OUT)
+        state = self._state
+        return state is _FLYING or state is _WARNING_LEVEL_OUT
 
     @property
     def _armed(self) -> bool:
-        return self._state not in (SupervisorState.PRE_FLIGHT, SupervisorState.LOCKED)
+        state = self._state
+        return state is not _PRE_FLIGHT and state is not _LOCKED
 
     def arm(self, armed: bool) -> bool:
         """Arm or disarm; disarming stops the motors and drops every setpoint.
