@@ -150,8 +150,10 @@ def time_scaling(tau: float, timing: Timing) -> tuple[float, float, float]:
     if timing == "min_jerk":
         tau2 = tau * tau
         rest = 1.0 - tau
+        # s ≤ 1 on [0, 1], but the polynomial rounds past 1 just short of the end (at
+        # τ = 0.999997 by 2e-16): a roll's tip would end a hair beyond π/2.
         return (
-            tau2 * tau * (10.0 - 15.0 * tau + 6.0 * tau2),
+            min(tau2 * tau * (10.0 - 15.0 * tau + 6.0 * tau2), 1.0),
             30.0 * tau2 * rest * rest,
             60.0 * tau * rest * (1.0 - 2.0 * tau),
         )

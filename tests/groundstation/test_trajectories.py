@@ -114,6 +114,15 @@ def test_min_jerk_is_symmetric(tau: float) -> None:
     assert d2s == pytest.approx(-mirrored[2], abs=1e-12)
 
 
+def test_min_jerk_never_passes_its_end() -> None:
+    """Just short of τ = 1 the polynomial rounds past 1 (at 25 of 200 001 points between 0.99
+    and 1); a roll's tip sampled there ended beyond π/2 and the mission check raised."""
+    taus = np.linspace(0.99, 1.0, 200_001)
+    assert max(time_scaling(float(tau), "min_jerk")[0] for tau in taus) == 1.0
+    profile = TipProfile(math.pi / 2, 0.5000000000000001)
+    assert profile.sample(0.5).angle_rad <= math.pi / 2  # τ = 1 − 2e-16
+
+
 @pytest.mark.parametrize("tau", [0.0, 1.0])
 def test_min_jerk_rests_at_both_ends(tau: float) -> None:
     assert time_scaling(tau, "min_jerk")[1:] == (0.0, 0.0)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from tests.groundstation.mission.support import (
@@ -78,6 +78,11 @@ def test_any_geometry_is_a_mission_or_one_located_error(**values: float) -> None
     gamma=st.floats(0.01, 1.56), alpha=st.floats(0.0, 1.56),
     drag_s=st.floats(0.5, 60.0), face_s=st.floats(0.5, 20.0), auto_s=st.floats(0.5, 60.0),
     x=st.floats(-1.5, 1.5), y=st.floats(-1.5, 1.5),
+)  # fmt: skip
+# Found by this test: a roll of 0.5000000000000001 s a face sampled its tip past π/2.
+@example(
+    w=0.5, l=0.5, h=0.5, mass=1.0, cable=1.0, drag_h=0.0, roll_h=0.0, gamma=1.0, alpha=0.0,
+    drag_s=1.0, face_s=0.5000000000000001, auto_s=1.0, x=0.0, y=0.0,
 )  # fmt: skip
 def test_any_lab_sized_geometry_is_a_mission_or_one_located_error(**values: float) -> None:
     # Lab-sized numbers: many missions are valid, so the plan and its warnings are built too.
