@@ -3,9 +3,9 @@
 Whole missions: each shipped mission flown as ``catenary fly MISSION --headless --speed max``
 does (the station, the simulated lab, the progress printer, the flight log on or off), in
 this process so that its wall time can be split: physics (PyBullet's ``stepSimulation``),
-the station's ticks (their compute time), the log (the difference the log makes), and the
-rest (the lab's Python: onboard firmware, mocap, drivers; the loop). Beside it, the whole
-command as a user runs it, start to end (imports and world building included).
+the station's ticks (their compute time), the log (the difference the log makes, flight by
+flight), and the rest (the lab's Python: onboard firmware, mocap, drivers; the loop). Beside
+it, the whole command as a user runs it, start to end (imports and world building included).
 
 The lab alone: two quads with their onboard firmware at 500 Hz, the cable, the box, mocap at
 120 Hz with noise, and full-state setpoints streamed every frame as the station does; hovering
@@ -221,8 +221,10 @@ def missions_table(names: list[str], runs: int) -> None:
         f"{'ticks':>6} {'log':>5} {'rest':>5} {'command s':>10}"
     )
     for name in names:
-        off = [fly_mission(name, log=False) for _ in range(runs)]
-        on = [fly_mission(name, log=True) for _ in range(runs)]
+        # In pairs, each flight with the log right after one without: the machine's drift
+        # over a block of runs would otherwise read as the log's cost (or as a gain).
+        pairs = [(fly_mission(name, log=False), fly_mission(name, log=True)) for _ in range(runs)]
+        off, on = [first for first, _ in pairs], [second for _, second in pairs]
         command = statistics.median(whole_command_s(name) for _ in range(runs))
 
         def median(runs: list[dict[str, float]], key: str) -> float:
@@ -233,7 +235,7 @@ def missions_table(names: list[str], runs: int) -> None:
         # Physics and ticks from the flights without the log: with it, the log's threads take
         # the GIL in the middle of ticks, and that wait is the log's cost, not the tick's.
         physics, ticks = median(off, "physics_s"), median(off, "tick_s")
-        logging = wall_on - wall_off
+        logging = statistics.median(second["wall_s"] - first["wall_s"] for first, second in pairs)
         rest = wall_off - physics - ticks
         shares = [100.0 * part / wall_on for part in (physics, ticks, logging, rest)]
         split = " ".join(
@@ -245,7 +247,7 @@ def missions_table(names: list[str], runs: int) -> None:
         )
     print(
         f"(median of {runs} runs; shares of the wall time with the log on — physics, ticks and "
-        "rest as flown without it, log the time it adds; 'command s' is "
+        "rest as flown without it, log the time it adds, paired run by run; 'command s' is "
         "`catenary fly MISSION --headless --speed max --quiet` start to end, log on)\n"
     )
 
