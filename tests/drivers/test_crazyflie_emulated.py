@@ -28,7 +28,26 @@ from tests.drivers.conftest import BOOT_MASS_KG, EmulatedLab
 pytestmark = pytest.mark.slow
 
 TICK_S = 1.0 / 120.0
-GIL_SLACK_MS = 1.0 + 1e3 * sys.getswitchinterval()
+GIL_SLACK_MS = 1.0 + 2e3 * sys.getswitchinterval()
+"""Longest a call may wait for the GIL: a thread that asks for it gets it after one switch
+interval, once the holder lets go; beside a CPU hog the longest calls came to 4.8–5.8 ms
+with the 5 ms interval, so two intervals. A call that waited on a stalled radio takes
+seconds."""
+
+
+def assert_calls_never_block(calls_ms: np.ndarray) -> None:
+    """The driver's calls return at once: typically in tens of µs (the median), and none
+    waits longer than :data:`GIL_SLACK_MS` for the GIL.
+
+    Not a high percentile: the emulated lab runs in this process, and beside a CPU hog its
+    threads are preempted holding the GIL, so one call in twenty or more waits a millisecond
+    or so for it (p95 1.5–2.7 ms, p50 0.04 ms in one such CI run). A driver that waited on
+    its radio would show in every call, and the stalled link's in seconds.
+    """
+    assert np.median(calls_ms) < 0.25
+    assert calls_ms.max() < GIL_SLACK_MS
+
+
 """The worst case allowed for a single call: it never waits on a link, but on this 2-vCPU
 machine the real-time lab, cflib's threads and the workers can keep it off the CPU (or the
 GIL, switch interval 5 ms) for a moment; a blocking send would take 10–2000 ms."""
@@ -222,8 +241,7 @@ def test_takeoff_stream_and_land(connected):
         f"send_setpoints+forward_mocap: p50 {np.percentile(calls, 50):.3f} ms, "
         f"p99 {np.percentile(calls, 99):.3f} ms, max {calls.max():.3f} ms over {calls.size}"
     )
-    assert np.percentile(calls, 95) < 1.0
-    assert calls.max() < GIL_SLACK_MS
+    assert_calls_never_block(calls)
 
 
 def test_emergency_stop_stops_the_motors(connected):
@@ -352,8 +370,7 @@ def test_setpoint_calls_stay_fast_while_a_link_is_stalled(connected):
     after = lab.call(lambda: lab.emulators["cf2"].stats.setpoints["full_state"])
     calls = np.array(streamer.call_s) * 1e3
     print(f"stalled cf1: call p50 {np.median(calls):.3f} ms, max {calls.max():.3f} ms")
-    assert np.percentile(calls, 95) < 1.0
-    assert calls.max() < GIL_SLACK_MS
+    assert_calls_never_block(calls)
     assert after - before > 0.8 * streamer.frames  # cf2's link kept streaming
     assert fleet.status()["cf1"].extra["setpoints_overwritten"] > 50
     assert not math.isnan(fleet.status()["cf2"].battery_v)
