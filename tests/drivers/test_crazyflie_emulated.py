@@ -29,10 +29,10 @@ pytestmark = pytest.mark.slow
 
 TICK_S = 1.0 / 120.0
 GIL_SLACK_MS = 1.0 + 2e3 * sys.getswitchinterval()
-"""Longest a call may wait for the GIL: a thread that asks for it gets it after one switch
-interval, once the holder lets go; beside a CPU hog the longest calls came to 4.8–5.8 ms
-with the 5 ms interval, so two intervals. A call that waited on a stalled radio takes
-seconds."""
+"""The worst case allowed for a single call: it never waits on a link, but on this 2-vCPU
+machine the real-time lab, cflib's threads and the workers can keep it off the CPU or the GIL
+for a moment. Beside a CPU hog the longest calls came to 4.8–5.8 ms with the 5 ms switch
+interval, so two intervals; a blocking send would take 10–2000 ms."""
 
 
 def assert_calls_never_block(calls_ms: np.ndarray) -> None:
@@ -46,11 +46,6 @@ def assert_calls_never_block(calls_ms: np.ndarray) -> None:
     """
     assert np.median(calls_ms) < 0.25
     assert calls_ms.max() < GIL_SLACK_MS
-
-
-"""The worst case allowed for a single call: it never waits on a link, but on this 2-vCPU
-machine the real-time lab, cflib's threads and the workers can keep it off the CPU (or the
-GIL, switch interval 5 ms) for a moment; a blocking send would take 10–2000 ms."""
 
 
 def wait_until(predicate: Callable[[], bool], timeout_s: float, interval_s: float = 0.005) -> bool:

@@ -137,8 +137,8 @@ def test_measuring_the_pull_or_pairing_the_robot_s_own_links_changes_no_motion(b
         for name in ("cf1", "cf2"):
             lab.vehicle(name).arm()
         tilts = pull_forward(lab, starts, 0.1, 1.5, leg_pull_n=0.3)
-        box = lab.truth().box
-        return np.concatenate([lab.truth().cable_points.ravel(), box.position, tilts])
+        truth = lab.truth()
+        return np.concatenate([truth.cable_points.ravel(), truth.box.position, tilts])
 
     def motion(settings: WorldSettings | None = None, default_group: bool = False) -> np.ndarray:
         starts, polyline, _ = wrapped_start(0.1)
