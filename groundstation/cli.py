@@ -17,6 +17,7 @@ by signal. Flying and serving route the signals to a landing or a stop instead.
 from __future__ import annotations
 
 import argparse
+import gc
 import re
 import sys
 from collections.abc import Sequence
@@ -413,5 +414,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INTERRUPTED
 
 
+def run() -> NoReturn:
+    """The console script: :func:`main`, then exit with its code, leaving the heap as it is.
+
+    The interpreter's last garbage collections at exit walk every object numpy, pydantic,
+    PyBullet and the flight left behind: 0.1–0.15 s after the last line, a twentieth of a
+    hover flown at full speed, and paid by every flight of a sweep. Frozen, the objects are
+    not walked; the exit handlers still run and the standard streams are still flushed.
+    Not in :func:`main`, which tests call in their own process.
+    """
+    code = main()
+    gc.freeze()
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()
