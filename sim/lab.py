@@ -389,11 +389,10 @@ class SimLab:
 
     def _advance(self) -> None:
         """The clock one step on; mocap interpolates between the two steps around each
-        capture time, so the poses are recorded only there."""
-        self._steps += 1
-        mocap, now = self.mocap, self._steps * self._dt
-        if now >= mocap.next_frame_time_s - mocap.latency_s - self._dt:
-            mocap.record(now, self._poses())
+        frame's pose time, so the poses are recorded only there."""
+        self._steps = steps = self._steps + 1
+        if self.mocap.wants_poses_after(steps, self._dt):
+            self.mocap.record(steps * self._dt, self._poses())
 
     def _all_still(self) -> bool:
         """Whether every body (both quads, each cable segment, the box) moves slower than

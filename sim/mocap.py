@@ -111,7 +111,7 @@ class EmulatedMocap:
         index = self._next_index
         self._next_index += 1
         capture_time = index * self.period_s
-        truth = self._true_poses_at(max(capture_time - self.latency_s, 0.0))
+        truth = self._true_poses_at(self._pose_time_s(index))
         poses = {}
         # Every random number is drawn whether the body is seen or not: frames stay identical
         # for a seed whatever is blocked.
@@ -120,6 +120,24 @@ class EmulatedMocap:
                 continue
             poses[body] = self._noisy(truth[body], draw[1:])
         return MocapFrame(index, capture_time, poses)
+
+    def wants_poses_after(self, step: int, step_s: float) -> bool:
+        """Whether the true poses after physics step ``step`` (steps of ``step_s``, the clock
+        at ``step * step_s``) must be recorded: a frame still to capture takes its poses
+        between the two steps around its pose time, the first step at or after it and the
+        one before. No other step is ever read: at 500 Hz and 120 frames a second, two steps
+        in 4.2 are recorded, whatever the latency."""
+        before, after = (step - 1) * step_s, (step + 1) * step_s
+        index = self._next_index
+        while (pose_time := self._pose_time_s(index)) <= after:
+            if pose_time > before:
+                return True
+            index += 1
+        return False
+
+    def _pose_time_s(self, index: int) -> float:
+        """When frame ``index``'s poses were true: its capture time less the latency (s)."""
+        return max(index * self.period_s - self.latency_s, 0.0)
 
     def _next_draws(self) -> list[list[float]]:
         """One frame's random numbers per body: [uniform, 6 × N(0, σ)], drawn in blocks."""

@@ -138,6 +138,40 @@ def test_mocap_latency_reports_the_past(build_lab) -> None:
     assert lab.step_to_next_frame().time_s == 0.0
 
 
+@pytest.mark.parametrize("latency", [0.0, 0.003, 0.01, 0.05])
+def test_mocap_records_only_the_steps_its_frames_read(
+    build_lab, monkeypatch: pytest.MonkeyPatch, latency: float
+) -> None:
+    """Frames of a take-off (every body moving, noise on) are bit for bit those of a lab that
+    records the poses after every step, with about two records in each frame's 4.2 steps."""
+
+    def take_off(lab: SimLab) -> tuple[list, int]:
+        records = 0
+        record = lab.mocap.record
+
+        def counted(time_s: float, poses: dict) -> None:
+            nonlocal records
+            records += 1
+            record(time_s, poses)
+
+        monkeypatch.setattr(lab.mocap, "record", counted)
+        for name in ("cf1", "cf2"):
+            lab.vehicle(name).arm()
+            lab.vehicle(name).takeoff(0.5, 1.0)
+        frames = [lab.step_to_next_frame() for _ in range(150)]
+        return [(frame.time_s, frame.poses) for frame in frames], records
+
+    mission = make_mission(latency=latency, noise=0.001)
+    sparse, sparse_records = take_off(build_lab(mission, seed=2))
+    every = build_lab(mission, seed=2)
+    monkeypatch.setattr(every.mocap, "wants_poses_after", lambda step, step_s: True)
+    dense, dense_records = take_off(every)
+    assert sparse == dense
+    steps = every.time_s * every.settings.physics_rate_hz
+    assert dense_records == pytest.approx(steps, abs=1)
+    assert sparse_records == pytest.approx(2 * len(sparse), abs=2)
+
+
 def test_mocap_dropouts_and_blocking(build_lab) -> None:
     lab = build_lab(make_mission(dropout=0.2), seed=3)
     frames = [lab.step_to_next_frame() for _ in range(1000)]
