@@ -204,6 +204,14 @@ class TensionEstimator:
         self._last_s = time_s
 
 
+def _first_smallest(a: float, b: float, c: float) -> int:
+    """The index of the smallest of three values, the first of equals (as ``min`` picks it,
+    without its key function's cost on the tick)."""
+    if a <= b and a <= c:
+        return 0
+    return 1 if b <= c else 2
+
+
 class BoxYaw:
     """The box's heading, continuous in time and modulo a quarter turn (a square footprint).
 
@@ -217,12 +225,7 @@ class BoxYaw:
 
     def update(self, pose: Pose) -> float:
         first, second, third = pose.rotation_rows()
-        lows = abs(third[0]), abs(third[1]), abs(third[2])
-        # The first of the least vertical axes, as min() would pick it.
-        if lows[0] <= lows[1] and lows[0] <= lows[2]:
-            axis = 0
-        else:
-            axis = 1 if lows[1] <= lows[2] else 2
+        axis = _first_smallest(abs(third[0]), abs(third[1]), abs(third[2]))  # least vertical
         heading = math.atan2(second[axis], first[axis])
         quarter = math.pi / 2
         turns = round((self.yaw_rad - heading) / quarter)
@@ -250,12 +253,7 @@ class SteadyTilt:
 
     def update(self, pose: Pose) -> None:
         first, second, third = pose.rotation_rows()
-        highs = abs(third[0]), abs(third[1]), abs(third[2])
-        # The first of the most vertical axes, as max() would pick it.
-        if highs[0] >= highs[1] and highs[0] >= highs[2]:
-            axis = 0
-        else:
-            axis = 1 if highs[1] >= highs[2] else 2
+        axis = _first_smallest(-abs(third[0]), -abs(third[1]), -abs(third[2]))  # most vertical
         sign = math.copysign(1.0, third[axis])
         up = (first[axis] * sign, second[axis] * sign, third[axis] * sign)
         count = max(len(self._ups), 1)
