@@ -29,6 +29,7 @@ in) makes the safety monitor land both.
 
 from __future__ import annotations
 
+import gc
 import math
 import time
 from collections.abc import Callable
@@ -210,7 +211,21 @@ class Station:
     # --- the loop ------------------------------------------------------------------------
 
     async def run(self) -> FlightResult:
-        """Fly the plan; always returns (never raises for a flight problem)."""
+        """Fly the plan; always returns (never raises for a flight problem).
+
+        The heap as it is when the flight starts (the lab, the plan, every library) is frozen
+        for the flight: a full garbage collection walking it holds the GIL for 20-30 ms here,
+        three frames at 120 Hz, and the collector's own thresholds start one in the middle of
+        a drag. Frozen, a collection walks only what the flight has made since.
+        """
+        gc.collect()
+        gc.freeze()
+        try:
+            return await self._fly()
+        finally:
+            gc.unfreeze()  # a process that flies again collects this flight's garbage
+
+    async def _fly(self) -> FlightResult:
         wall_start = time.perf_counter()
         await self.fleet.connect()
         if self.waiting and not await self._wait_for_start():

@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from groundstation import cli
+from tests.heap import is_walked
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -25,12 +26,13 @@ def test_run_exits_with_main_s_code_and_leaves_the_heap_frozen(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     monkeypatch.setattr(cli, "main", lambda: 3)
-    assert gc.get_freeze_count() == 0
+    made_here = ["an object the collector tracks"]
+    assert is_walked(made_here)
     try:
         with pytest.raises(SystemExit) as stop:
             cli.run()
         assert stop.value.code == 3
-        assert gc.get_freeze_count() > 0
+        assert not is_walked(made_here)
     finally:
         gc.unfreeze()
 

@@ -15,6 +15,7 @@ import pytest
 from drivers.sim import SimBackend
 from groundstation.mission import load_mission
 from groundstation.station import Outcome, Station, TickReport
+from tests.heap import is_walked
 
 pytestmark = pytest.mark.slow
 
@@ -143,6 +144,24 @@ def test_stop_request_lands_before_returning() -> None:
     flight = Flight("hover", during=interrupt)
     assert flight.result.outcome is Outcome.INTERRUPTED
     assert all(flight.truth.vehicles[n].position[2] < 0.1 for n in ("cf1", "cf2"))
+
+
+def test_the_heap_of_before_the_flight_is_frozen_while_flying_and_only_then() -> None:
+    """A full collection during the flight walks only what the flight made (a walk of the
+    whole heap holds the loop for 20-30 ms): the station, the lab, the libraries are frozen
+    from the first tick to the last, and walked again once the flight is over."""
+    seen: list[tuple[bool, bool]] = []
+
+    def look(flight: Flight, report: TickReport) -> None:
+        made_in_flight = [report.frame.index]
+        seen.append((is_walked(flight.station), is_walked(made_in_flight)))
+        if report.frame.time_s > 4.0:
+            flight.station.request_stop()
+
+    flight = Flight("hover", during=look)
+    assert flight.result.outcome is Outcome.INTERRUPTED
+    assert len(seen) > 400 and set(seen) == {(False, True)}
+    assert is_walked(flight.station)
 
 
 def test_same_seed_same_flight() -> None:
