@@ -6,31 +6,21 @@ lost after 50 ms of silence. By the middle of the suite the process holds some 3
 and one full (generation 2) collection of them holds the GIL for 0.2-0.6 s on a loaded 2-core
 machine: the server stops publishing, and a client correctly reports a stall that the code under
 test did not cause. The station freezes the heap while it flies for the same reason
-(:meth:`groundstation.station.Station.run`); the suite does the same:
-
-* after collection, everything imported and collected so far is frozen once (``gc.freeze``: the
-  collector no longer scans it, and nothing of it is garbage yet);
-* before each test, the garbage of the tests before it is collected and what survives is
-  frozen, so a collection during the test walks only what the test itself made. That costs a
-  few milliseconds, as little is left unfrozen, except after a flight flown in this process
-  (the station unfreezes the heap once it has flown).
+(:meth:`groundstation.station.Station.run`), and the suite does the same: before each test,
+the garbage of the tests before it is collected and what survives is frozen
+(``gc.freeze``: the collector no longer walks it), so a collection during the test walks only
+what the test itself made. That costs a few milliseconds, as little is left unfrozen, except
+after a flight flown in this process (the station unfreezes the heap once it has flown).
 """
 
 from __future__ import annotations
 
 import gc
-from collections.abc import Iterator
 
 import pytest
 
 
-def pytest_collection_finish(session: pytest.Session) -> None:
-    gc.collect()
-    gc.freeze()
-
-
 @pytest.fixture(autouse=True)
-def _small_heap() -> Iterator[None]:
+def _small_heap() -> None:
     gc.collect()
     gc.freeze()
-    yield
