@@ -52,7 +52,8 @@ class WorldSettings:
             contact's rows cost a pass over the whole chain: 12 took a third less physics)
             but move where the box slides or tips: with 12, three cells of 16 of the
             friction sweep (docs/sweeps.md) disagreed with the quasi-static limit, with 14
-            one, with 16 none.
+            one, with 16 none. Longer segments only near the quads kept every cell right
+            but propped a landing quad on the floor (docs/simulation.md, "Speed").
         solver_iterations: contact solver iterations per step (joints need none). The
             cable's contacts converge in 6–10, but the box's pivot edge needs more when it
             is rolled: with 15 the drag-then-roll slid instead of tipping on 4 of 8 seeds
