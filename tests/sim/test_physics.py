@@ -268,3 +268,37 @@ def test_a_quad_dropped_by_its_emergency_stop_lands_and_the_lab_stays_sane(heigh
             assert np.linalg.norm(vehicle.velocity) < 0.05, name
     finally:
         lab.close()
+
+
+@pytest.mark.parametrize("hover_s", [0.0, 0.2, 0.4])
+def test_a_landing_quad_comes_straight_down_as_the_cable_folds_under_it(
+    build_lab, hover_s: float
+) -> None:
+    """The last of the cable to leave the floor at take-off is the first back on it when
+    landing: it must fold under a quad that is still 10 cm up. Landed by the high-level
+    commander over 1.5 s, each quad touched down after 1.29–1.33 s, within 12 mm of where the
+    landing began, whatever the cable's swing; a cable of 12.5 cm segments near the quads
+    could not fold there and propped them — 18–41 mm sideways, down after 1.43–1.57 s
+    (docs/simulation.md, "Speed")."""
+    lab = build_lab(make_mission())
+    for name in ("cf1", "cf2"):
+        lab.vehicle(name).arm()
+        assert lab.vehicle(name).takeoff(0.5, 1.5)
+    lab.run_for(1.9 + hover_s)
+    start = {name: lab.truth().vehicles[name].position.copy() for name in ("cf1", "cf2")}
+    landing_from = lab.time_s
+    for name in start:
+        assert lab.vehicle(name).land(0.0, 1.5)
+    drift = dict.fromkeys(start, 0.0)
+    down_after: dict[str, float] = {}
+    while lab.time_s < landing_from + 2.0:
+        lab.step_to_next_frame()
+        truth = lab.truth()
+        for name, begun in start.items():
+            position = truth.vehicles[name].position
+            drift[name] = max(drift[name], float(np.hypot(*(position - begun)[:2])))
+            if position[2] < 0.02:
+                down_after.setdefault(name, lab.time_s - landing_from)
+    for name in start:
+        assert drift[name] < 0.02, (name, drift[name])
+        assert down_after[name] < 1.4, (name, down_after)

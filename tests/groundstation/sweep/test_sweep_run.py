@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 from collections.abc import Iterable, Iterator
 from concurrent.futures import Future
 from pathlib import Path
@@ -128,7 +129,7 @@ def test_catenary_sweep_flies_locally_and_resumes(
     sweep = tmp_path / "s.yaml"
     sweep.write_text(
         f"version: 1\nname: s\nmission: {MISSION}\naxes:\n  plan[1].duration_s: [0.2, 0.4]\n"
-        "seeds: 1\ntimeout_s: 300\nmetrics: [duration_s, ticks]\n"
+        "seeds: 1\ntimeout_s: 300\nmetrics: [duration_s, ticks, phases]\n"
     )
     out = tmp_path / "out"
     code, stdout, err = run(["sweep", str(sweep), "-o", str(out), "--workers", "2"], capsys)
@@ -137,13 +138,20 @@ def test_catenary_sweep_flies_locally_and_resumes(
     assert "2/2 flights, 0 failed, done" in err
     rows = _rows(out)
     assert list(rows[0]) == [
-        "plan[1].duration_s", "seed", "success", "reason", "duration_s", "ticks",
+        "plan[1].duration_s", "seed", "success", "reason", "duration_s", "ticks", "phases",
         "exit_code", "wall_s", "worker",
     ]  # fmt: skip
+    holds = {
+        r["plan[1].duration_s"]: next(p for p in json.loads(r["phases"]) if p["action"] == "hold")
+        for r in rows
+    }
+    hold_s = {value: phase["end_s"] - phase["start_s"] for value, phase in holds.items()}
+    # Each flight flew its own hold: the 0.4 s one 0.2 s longer, to the frame (the whole
+    # flight differs by that give or take the frames by which its landing, done once the
+    # mocap has seen both quads settle, ends sooner or later: 6 frames on this seed).
+    assert hold_s["0.4"] == pytest.approx(hold_s["0.2"] + 0.2, abs=0.5 / 120)
     durations = {r["plan[1].duration_s"]: float(r["duration_s"]) for r in rows}
-    # The hold's 0.2 s more, give or take the few frames by which the landing (done once the
-    # mocap has seen both quads settle on the floor) ends sooner or later in the other flight.
-    assert durations["0.4"] == pytest.approx(durations["0.2"] + 0.2, abs=0.05)
+    assert durations["0.4"] > durations["0.2"]
     assert all(r["success"] == "true" and r["reason"].startswith("completed") for r in rows)
     code, stdout, _ = run(["sweep", str(sweep), "-o", str(out), "--resume"], capsys)
     assert code == 0 and "0 flights flown" in stdout and "2 already there" in stdout
