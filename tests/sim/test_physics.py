@@ -285,7 +285,7 @@ def test_a_landing_quad_comes_straight_down_as_the_cable_folds_under_it(
         lab.vehicle(name).arm()
         assert lab.vehicle(name).takeoff(0.5, 1.5)
     lab.run_for(1.9 + hover_s)
-    start = {name: lab.truth().vehicles[name].position.copy() for name in ("cf1", "cf2")}
+    start = {name: vehicle.position for name, vehicle in lab.truth().vehicles.items()}
     landing_from = lab.time_s
     for name in start:
         assert lab.vehicle(name).land(0.0, 1.5)

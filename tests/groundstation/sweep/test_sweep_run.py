@@ -141,11 +141,12 @@ def test_catenary_sweep_flies_locally_and_resumes(
         "plan[1].duration_s", "seed", "success", "reason", "duration_s", "ticks", "phases",
         "exit_code", "wall_s", "worker",
     ]  # fmt: skip
-    holds = {
-        r["plan[1].duration_s"]: next(p for p in json.loads(r["phases"]) if p["action"] == "hold")
+    hold_s = {
+        r["plan[1].duration_s"]: next(
+            p["end_s"] - p["start_s"] for p in json.loads(r["phases"]) if p["action"] == "hold"
+        )
         for r in rows
     }
-    hold_s = {value: phase["end_s"] - phase["start_s"] for value, phase in holds.items()}
     # Each flight flew its own hold: the 0.4 s one 0.2 s longer, to the frame (the whole
     # flight differs by that give or take the frames by which its landing, done once the
     # mocap has seen both quads settle, ends sooner or later: 6 frames on this seed).
