@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import gc
+import os
 import re
 import sys
 from collections.abc import Sequence
@@ -33,6 +34,8 @@ EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
+BLAS_THREADS = "OPENBLAS_NUM_THREADS"
+"""numpy's OpenBLAS reads its thread count from this variable when numpy is first imported."""
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 """The first bytes of an MCAP file (a flight log), finished or cut by a crash."""
 
@@ -392,6 +395,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
     interrupts.install()  # first: the imports below take seconds
+    # The station's linear algebra is 3-vectors and small fits: OpenBLAS's extra threads never
+    # get work, but each one spins ~0.1 s of CPU after numpy loads, taken from the log process
+    # or the other flights of a sweep. A user's own setting is kept.
+    os.environ.setdefault(BLAS_THREADS, "1")
     args: argparse.Namespace | None = None
     try:
         args = build_parser().parse_args(argv)

@@ -11,6 +11,7 @@ and viser alone take a second or more to import. bench/startup.py measures the t
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -116,3 +117,40 @@ def test_log_info_imports_nothing_heavy(tmp_path: Path) -> None:
     write_flight(log)
     report = loaded_by(["log", "info", str(log)], "end", HEAVY + SIMULATOR, tmp_path)
     assert report["loaded"] == []
+
+
+THREADS_AFTER = """
+import os, sys
+from groundstation import cli
+
+cli.main(sys.argv[1:])
+import numpy  # loaded by reading the mission already; here to say what the count is after
+print(len(os.listdir("/proc/self/task")), os.environ["OPENBLAS_NUM_THREADS"])
+"""
+
+
+def _threads_after_check(environment: dict[str, str]) -> tuple[int, str]:
+    """The process's threads after `catenary check`, and OPENBLAS_NUM_THREADS then."""
+    done = subprocess.run(
+        [sys.executable, "-c", THREADS_AFTER, "check", "missions/hover.yaml"],
+        cwd=ROOT,
+        env=environment,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=True,
+    )
+    threads, setting = done.stdout.split()[-2:]
+    return int(threads), setting
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="counts threads in /proc")
+def test_numpy_s_blas_runs_no_threads_of_its_own(monkeypatch: pytest.MonkeyPatch) -> None:
+    # Each extra OpenBLAS thread spins ~0.1 s of CPU once numpy loads, never given work.
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    assert _threads_after_check(dict(os.environ)) == (1, "1")
+
+
+def test_a_user_s_blas_thread_count_is_kept(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "2")
+    assert _threads_after_check(dict(os.environ))[1] == "2"
