@@ -20,7 +20,8 @@ import numpy as np
 
 from drivers.sim import SimBackend
 from groundstation.mission import load_mission
-from groundstation.station import Outcome, Station, TickReport
+from groundstation.reports import TickReport
+from groundstation.station import Outcome, Station
 
 MISSIONS = Path(__file__).resolve().parent.parent / "missions"
 

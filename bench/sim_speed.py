@@ -37,7 +37,8 @@ import sim.lab
 from drivers.sim import SimBackend
 from groundstation.flight import FlightRecorder, ProgressPrinter, open_log
 from groundstation.mission import load_mission
-from groundstation.station import Station, TickReport
+from groundstation.reports import TickReport
+from groundstation.station import Station
 from sim.lab import SimLab
 from sim.onboard import FullState
 from sim.world import WorldSettings

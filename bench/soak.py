@@ -27,7 +27,8 @@ from drivers.sim import SimBackend
 from groundstation.flight import open_log
 from groundstation.mission import load_mission
 from groundstation.mission.schema import HoldStep
-from groundstation.station import Station, TickReport
+from groundstation.reports import TickReport
+from groundstation.station import Station
 
 HOVER = Path(__file__).resolve().parent.parent / "missions" / "hover.yaml"
 SAMPLE_PERIOD_S = 10.0

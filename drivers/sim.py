@@ -124,9 +124,10 @@ class SimMocap(MocapSource):
         if self._speed is None:
             await asyncio.sleep(0)
         else:
-            if self._wall_start is None:
-                self._wall_start = time.perf_counter() - frame.time_s / self._speed
-            lateness = time.perf_counter() - (self._wall_start + frame.time_s / self._speed)
+            now = time.perf_counter()
+            if self._wall_start is None:  # the first frame sets the clock: due now
+                self._wall_start = now - frame.time_s / self._speed
+            lateness = now - (self._wall_start + frame.time_s / self._speed)
             if lateness > 0:
                 # The station was still busy when this frame was due; no sleep until caught up.
                 self.missed_frames += 1

@@ -37,8 +37,8 @@ from groundstation.metrics import format_summary
 from groundstation.mission.plan import PlannedStep
 from groundstation.mission.schema import Mission
 from groundstation.output import say
-from groundstation.state_machine import State, Transition
-from groundstation.station import FlightResult, Outcome, Station, TickReport
+from groundstation.reports import State, TickReport, Transition
+from groundstation.station import FlightResult, Outcome, Station
 
 if TYPE_CHECKING:
     import viser
@@ -56,6 +56,9 @@ EXIT_CODES = {
     Outcome.INTERRUPTED: 130,
 }
 STATUS_PERIOD_S = 5.0
+LOG_READY_TIMEOUT_S = 10.0
+"""Longest wait before a flight against a clock for the log's process to be writing; the
+flight then starts anyway (the pipe holds what the log has not taken yet)."""
 
 
 class ProgressPrinter:
@@ -192,6 +195,10 @@ def fly_mission(args: argparse.Namespace, loaded: LoadedMission, lab: RealLab | 
             url = operator_url(url_of(args.dashboard_host, server.get_port()), token)
             then = "press Start there to take off" if interactive else "flying now"
             say(f"dashboard: {url} ({then}; Ctrl-C lands and exits)")
+        if recorder is not None and (lab is not None or args.speed is not None):
+            # Against a clock, the flight starts once the log's process is writing: its
+            # start-up (~0.2 s of imports) would take the CPU from the first frames.
+            recorder.sink.wait_ready(LOG_READY_TIMEOUT_S)
         with asyncio.Runner(loop_factory=new_loop) as runner:
             result, by_signal = runner.run(_run(station, dashboard, lab))
     except LabError as exc:

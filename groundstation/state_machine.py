@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from enum import Enum
 from typing import Literal
 
 import numpy as np
@@ -44,6 +43,7 @@ from groundstation.estimation import Estimator
 from groundstation.formation import sag_profile
 from groundstation.mission.plan import PlannedStep
 from groundstation.mission.schema import Mission, MoveStep, TakeoffStep
+from groundstation.reports import State, Transition
 from groundstation.trajectories import TipProfile, time_scaling
 from groundstation.types import VEHICLES, Setpoint, vector
 
@@ -74,24 +74,6 @@ LANDED_TIMEOUT_S = 1.0
 """How long after the landing's duration the station waits for both quads to be down (s)."""
 
 
-class State(Enum):
-    """What a step is doing: the interaction states for box steps, a phase otherwise."""
-
-    WAITING = "waiting"
-    """On the ground before the flight, waiting for the operator's start."""
-    PREFLIGHT = "preflight"
-    """On the ground after the start: the onboard estimators settle on the mocap."""
-    TAKING_OFF = "taking_off"
-    FLYING = "flying"
-    LANDING = "landing"
-    STOPPED = "stopped"
-    """Motors cut by the emergency stop."""
-    FREE = "free"
-    INITIAL_CONTACT = "initial_contact"
-    ACTION = "action"
-    DONE = "done"
-
-
 @dataclass(frozen=True, slots=True)
 class HighLevel:
     """A command to the vehicles' own commanders."""
@@ -107,19 +89,6 @@ class Command:
 
     setpoints: dict[str, Setpoint] | None = None
     high_level: HighLevel | None = None
-
-
-@dataclass(frozen=True, slots=True)
-class Transition:
-    """A change of state, with why."""
-
-    time_s: float
-    step: int
-    action: str
-    state: State
-    reason: str
-    warning: bool = False
-    """Something went wrong on the way (a retry, an abort, stale mocap): tell the operator."""
 
 
 @dataclass(frozen=True, slots=True)

@@ -39,7 +39,6 @@ from enum import Enum
 import numpy as np
 
 from drivers.base import FleetDriver
-from groundstation.box import ContactGeometry
 from groundstation.estimation import Estimator
 from groundstation.lateness import MissedFramesWatch
 from groundstation.metrics import FlightMetrics, FlightRecorder, compute_metrics
@@ -53,6 +52,7 @@ from groundstation.mission.plan import (
 from groundstation.mission.schema import Mission
 from groundstation.mission.semantics import pull_warnings
 from groundstation.mocap.source import MocapSource
+from groundstation.reports import State, TickReport, Transition
 from groundstation.safety import (
     SafetyAction,
     SafetyLimits,
@@ -61,17 +61,9 @@ from groundstation.safety import (
     clamp_setpoints,
     hold_setpoints,
 )
-from groundstation.state_machine import (
-    Command,
-    Flight,
-    State,
-    StepRunner,
-    Transition,
-    make_runner,
-)
+from groundstation.state_machine import Command, Flight, StepRunner, make_runner
 from groundstation.types import (
     VEHICLES,
-    BoxState,
     LinkState,
     MocapFrame,
     Setpoint,
@@ -96,41 +88,6 @@ class Outcome(Enum):
     FAILED = "failed"
     ABORTED = "aborted by safety"
     INTERRUPTED = "interrupted"
-
-
-@dataclass(frozen=True, slots=True)
-class TickReport:
-    """What one tick did, for subscribers (progress printer, recorder, dashboard)."""
-
-    frame: MocapFrame
-    step: int
-    action: str
-    state: str
-    setpoints: dict[str, Setpoint]
-    statuses: dict[str, VehicleStatus]
-    compute_ms: float
-    desired_box: tuple[np.ndarray, float] | None
-    box: BoxState | None
-    contact: ContactGeometry | None
-    in_contact: bool
-    cable_tension_n: dict[str, float]
-    """Estimated cable tension at each quad (N); nan until the thrust is known and on the floor."""
-    held: bool = False
-    """The operator holds the vehicles in place."""
-    box_tip_rad: float = math.nan
-    """How far the box is tipped (rad): during a roll step the tip about its pivot edges since
-    the step began, continuous across faces (π/2 a face); otherwise its tilt off the nearest
-    face, de-noised (:class:`~groundstation.estimation.SteadyTilt`); nan while unseen."""
-    desired_tip_rad: float = math.nan
-    """The tip the roll's profile wants now (rad, same origin), nan outside a roll's action."""
-    faces_rolled: int = 0
-    """Faces the box has been rolled over since the flight began."""
-    missed_frames: int = 0
-    """Mocap frames missed since the previous tick: frames whose tick could not run before
-    the next frame was due (late, or skipped by a real mocap source)."""
-    flight_start_s: float | None = None
-    """When the flight began (the vehicles armed), on the frames' clock; None on the ground
-    before. Times for people (phases, the dashboard, logs, reports) count from here."""
 
 
 @dataclass(frozen=True, slots=True)

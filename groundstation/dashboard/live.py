@@ -32,8 +32,8 @@ from groundstation.dashboard.scene import Scene, aim_camera
 from groundstation.dashboard.server import name_page
 from groundstation.dashboard.viser_guard import ask_applied, on_applied
 from groundstation.mission.schema import Mission
-from groundstation.state_machine import State, Transition
-from groundstation.station import FlightResult, Station, TickReport
+from groundstation.reports import State, TickReport, Transition
+from groundstation.station import FlightResult, Station
 
 RENDER_HZ = 30.0
 PLOT_EVERY = 15

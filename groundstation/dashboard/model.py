@@ -22,7 +22,7 @@ from groundstation.types import BOX, VEHICLES
 if TYPE_CHECKING:
     from groundstation.mission.plan import PlannedStep
     from groundstation.mission.schema import Mission
-    from groundstation.station import TickReport
+    from groundstation.reports import TickReport
 
 PATH_SAMPLE_S = 0.1
 

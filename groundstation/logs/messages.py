@@ -31,15 +31,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from groundstation.cable_shape import free_cable, pressed_cable, tension_fraction
-from groundstation.mission.plan import box_geometry
 from groundstation.types import BOX, VEHICLES
 
 if TYPE_CHECKING:
     from groundstation.box import ContactGeometry
     from groundstation.mission.plan import PlannedStep
     from groundstation.mission.schema import Mission
-    from groundstation.state_machine import Transition
-    from groundstation.station import TickReport
+    from groundstation.reports import TickReport, Transition
     from groundstation.types import BoxState, Pose, Setpoint, VehicleStatus
 
 Message = tuple[str, int, dict[str, Any]]
@@ -248,6 +246,10 @@ class TelemetryEncoder:
     """
 
     def __init__(self, mission: Mission, plan: Sequence[PlannedStep]) -> None:
+        # Here, not at the top: the encoder is built in the station's process and unpickled
+        # in the log's, which then never imports the mission's schema (pydantic, ~0.1 s).
+        from groundstation.mission.plan import box_geometry
+
         width, length, height = mission.box.size_m
         self._box = box_geometry(mission)
         self._box_size = {"x": float(length), "y": float(width), "z": float(height)}

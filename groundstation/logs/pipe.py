@@ -20,6 +20,10 @@ On the pipe, frames of a kind (1 byte), a length (4 bytes, little-endian) and a 
 - ``CLOSE``: the closing metadata (pickled); the process finishes the file and prints its
   :class:`~.writer.LogStats` as one JSON line on its stdout.
 
+Its stdout says :data:`READY` first, once ``OPEN`` is taken (its imports done and the file's
+header written): a flight against a clock waits for that (:meth:`LogPipe.wait_ready`), so
+that the process's start-up does not take the CPU from the flight's first frames.
+
 The ``.part`` file is created by the station (an unwritable path fails there, at once) and
 handed to the process. If the pipe ends without ``CLOSE`` — the station was killed — the
 process writes everything that reached the pipe, makes it durable and leaves the ``.part``
@@ -38,11 +42,12 @@ import logging
 import math
 import os
 import pickle
+import select
 import struct
 import subprocess
 import sys
 import time
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, BinaryIO, Protocol
 
@@ -57,6 +62,8 @@ drag)."""
 _SEND_PERIOD_S = 0.1
 """The buffer goes into the pipe once it holds this much, or this long after the last send:
 a system call every few ticks rather than every tick."""
+READY = b"ready\n"
+"""What the log process writes on its stdout once it has taken ``OPEN``."""
 _PIPE_BYTES = 1 << 20
 """Pipe capacity asked for (Linux's default is 64 kB: a few hundred ticks of the station)."""
 _CLOSE_TIMEOUT_S = 120.0
@@ -106,6 +113,7 @@ class LogPipe:
         self._failed = 0
         self._sent_s = -math.inf
         self._stats: LogStats | None = None
+        self._ready = False
         part = Path(f"{path}.part")
         read_end, self._fd = os.pipe()
         try:
@@ -160,6 +168,18 @@ class LogPipe:
         process); known once closed."""
         return self._failed
 
+    def wait_ready(self, timeout_s: float) -> bool:
+        """Wait until the process has taken ``OPEN`` and is writing, at most ``timeout_s``;
+        whether it is. A process that died says so when closed, not here."""
+        if self._ready:
+            return True
+        stdout = self._process.stdout
+        assert stdout is not None
+        if select.select([stdout], [], [], timeout_s)[0]:
+            # The raw descriptor, not the buffered file: close() reads the rest from it.
+            self._ready = os.read(stdout.fileno(), len(READY)) == READY
+        return self._ready
+
     def submit_report(self, payload: bytes) -> None:
         """Send ``payload`` for the translator to turn into messages in the log process;
         never blocks. A report that does not fit the buffer is dropped and counted as one."""
@@ -204,6 +224,8 @@ class LogPipe:
         except subprocess.TimeoutExpired:
             self._process.kill()
             out, _ = self._process.communicate()
+        if not self._ready:
+            out = out.removeprefix(READY)
         try:
             written = json.loads(out)
         except ValueError:
@@ -295,9 +317,11 @@ class _Reports:
             return ()
 
 
-def serve(stream: BinaryIO, file: BinaryIO) -> tuple[LogStats, int] | None:
+def serve(
+    stream: BinaryIO, file: BinaryIO, ready: Callable[[], None] = lambda: None
+) -> tuple[LogStats, int] | None:
     """Write the log the pipe ``stream`` carries into the opened ``.part`` ``file``; the
-    stats and the reports that failed."""
+    stats and the reports that failed. ``ready`` is called once ``OPEN`` is taken."""
     frames = _frames(stream)
     first = next(frames, None)
     if first is None or first[0] != OPEN:
@@ -313,6 +337,7 @@ def serve(stream: BinaryIO, file: BinaryIO) -> tuple[LogStats, int] | None:
         file=file,
     )
     reports = _Reports(options["translator"])
+    ready()
     for kind, payload in frames:
         if kind == REPORT:
             _write(writer, reports.messages(payload))
@@ -321,11 +346,16 @@ def serve(stream: BinaryIO, file: BinaryIO) -> tuple[LogStats, int] | None:
     return writer.abandon(), reports.failed
 
 
+def _say_ready() -> None:
+    with contextlib.suppress(BrokenPipeError):  # the station is gone; write what came
+        os.write(sys.stdout.fileno(), READY)
+
+
 def main(argv: Sequence[str]) -> int:
     """``python -m groundstation.logs.pipe READ_FD FILE_FD``: serve one flight's log."""
     read_fd, file_fd = int(argv[0]), int(argv[1])
     with os.fdopen(read_fd, "rb") as stream:
-        served = serve(stream, os.fdopen(file_fd, "wb"))
+        served = serve(stream, os.fdopen(file_fd, "wb"), _say_ready)
     if served is None:
         return 1
     stats, failed = served

@@ -22,8 +22,7 @@ from groundstation.logs.messages import Message, TelemetryEncoder
 from groundstation.logs.pipe import LogPipe
 from groundstation.logs.writer import LogStats
 from groundstation.metrics import FlightMetrics
-from groundstation.state_machine import Transition
-from groundstation.station import TickReport
+from groundstation.reports import TickReport, Transition
 
 _LOG = logging.getLogger(__name__)
 
@@ -110,6 +109,10 @@ class LogSink:
         """Bytes waiting for room in the pipe (a backlog, not a leak: the buffer is bounded,
         and a flight in real time keeps it empty)."""
         return self._pipe.pending
+
+    def wait_ready(self, timeout_s: float) -> bool:
+        """Wait until the log process is writing, at most ``timeout_s``; whether it is."""
+        return self._pipe.wait_ready(timeout_s)
 
     def flush(self) -> None:
         """Send the pending bytes as far as the pipe takes them now (never blocks)."""

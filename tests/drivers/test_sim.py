@@ -55,3 +55,19 @@ def test_a_busy_station_misses_the_frames_due_meanwhile_each_counted_once():
     # were delivered after it. The source then catches up: real time is kept.
     assert pause_s * RATE_HZ <= missed <= after_pause
     assert elapsed_s == pytest.approx(frames / RATE_HZ, abs=0.05)
+
+
+def test_the_first_frame_sets_the_clock_and_is_not_late():
+    # It counted as missed in every flight against the clock: the lateness was measured a
+    # moment after the clock was set from it.
+    lab: Any = InstantLab()
+    mocap = SimMocap(lab, speed=1.0)
+
+    async def first_frames() -> list[int]:
+        counts = []
+        for _ in range(3):  # the next two are due 8.3 and 16.7 ms on: the source waits
+            await mocap.next_frame()
+            counts.append(mocap.missed_frames)
+        return counts
+
+    assert asyncio.run(first_frames()) == [0, 0, 0]

@@ -22,7 +22,8 @@ from pathlib import Path
 from groundstation.flight import ProgressPrinter, open_log
 from groundstation.mission import load_mission
 from groundstation.mission.schema import HoldStep
-from groundstation.station import Station, TickReport
+from groundstation.reports import TickReport
+from groundstation.station import Station
 from tests.groundstation.kinematic_lab import KinematicFleet, KinematicMocap
 
 HOVER = Path(__file__).resolve().parents[2] / "missions" / "hover.yaml"

@@ -17,8 +17,8 @@ from drivers.base import FleetDriver
 from drivers.sim import SimBackend, SimFleet
 from groundstation.mission import load_mission
 from groundstation.mission.schema import Mission
-from groundstation.state_machine import Transition
-from groundstation.station import Station, TickReport
+from groundstation.reports import TickReport, Transition
+from groundstation.station import Station
 from groundstation.types import VEHICLES, MocapFrame, VehicleStatus
 from sim.lab import BoxTruth, SimLab, Truth
 

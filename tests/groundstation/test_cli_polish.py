@@ -19,8 +19,7 @@ import pytest
 from groundstation import interrupts
 from groundstation.flight import ProgressPrinter, new_loop
 from groundstation.output import EXIT_BROKEN_PIPE
-from groundstation.state_machine import State
-from groundstation.station import TickReport
+from groundstation.reports import State, TickReport
 from groundstation.types import MocapFrame, Pose
 from tests.flown import flown_log
 from tests.groundstation.cli_support import _signal_handlers_back, run  # noqa: F401

@@ -11,13 +11,13 @@ import pytest
 from groundstation.estimation import Estimator
 from groundstation.mission import load_mission
 from groundstation.mission.plan import box_geometry, build_plan, vehicle_profiles
+from groundstation.reports import State
 from groundstation.state_machine import (
     LANDED_DRIFT_M,
     LANDED_HOLD_S,
     LANDED_TIMEOUT_S,
     Flight,
     LandRunner,
-    State,
     make_runner,
 )
 from groundstation.types import VEHICLES, Pose, vector

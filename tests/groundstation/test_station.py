@@ -14,7 +14,8 @@ import pytest
 
 from drivers.sim import SimBackend
 from groundstation.mission import load_mission
-from groundstation.station import Outcome, Station, TickReport
+from groundstation.reports import TickReport
+from groundstation.station import Outcome, Station
 from tests.heap import is_walked
 
 pytestmark = pytest.mark.slow

@@ -14,8 +14,8 @@ import pytest
 
 from drivers.sim import SimBackend, SimFleet
 from groundstation.mission import load_mission
-from groundstation.state_machine import State
-from groundstation.station import Outcome, Station, TickReport
+from groundstation.reports import State, TickReport
+from groundstation.station import Outcome, Station
 from groundstation.types import VehicleStatus
 from sim.lab import SimLab
 from tests.groundstation.station_flights import MISSIONS

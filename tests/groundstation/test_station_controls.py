@@ -16,8 +16,8 @@ import pytest
 from groundstation.mission import load_mission
 from groundstation.mission.plan import build_plan
 from groundstation.mission.schema import Mission
-from groundstation.state_machine import State
-from groundstation.station import Outcome, TickReport
+from groundstation.reports import State, TickReport
+from groundstation.station import Outcome
 from groundstation.types import VEHICLES
 from sim.lab import Truth
 from tests.groundstation.station_flights import (

@@ -15,7 +15,8 @@ from dataclasses import dataclass
 import pytest
 
 from drivers.sim import SimFleet
-from groundstation.station import Outcome, TickReport
+from groundstation.reports import TickReport
+from groundstation.station import Outcome
 from groundstation.types import VEHICLES
 from sim.lab import SimLab, Truth
 from tests.groundstation.station_flights import ON_FLOOR_M, TICK_S, Flight, SettlingFleet, heights

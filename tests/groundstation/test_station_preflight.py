@@ -15,8 +15,8 @@ import pytest
 
 from drivers.sim import SimBackend
 from groundstation.mission import load_mission
-from groundstation.state_machine import State
-from groundstation.station import ESTIMATOR_SETTLE_TIMEOUT_S, Outcome, Station, TickReport
+from groundstation.reports import State, TickReport
+from groundstation.station import ESTIMATOR_SETTLE_TIMEOUT_S, Outcome, Station
 from tests.groundstation.station_flights import MISSIONS, SettlingFleet
 
 pytestmark = pytest.mark.slow

@@ -10,8 +10,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from groundstation.mission import load_mission
-from groundstation.state_machine import State, tip_since
-from groundstation.station import Outcome, TickReport
+from groundstation.reports import State, TickReport
+from groundstation.state_machine import tip_since
+from groundstation.station import Outcome
 from sim.lab import Truth
 from tests.groundstation.station_flights import MISSIONS, ON_FLOOR_M, Flight, heights
 

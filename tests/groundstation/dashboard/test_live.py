@@ -32,7 +32,8 @@ from groundstation.dashboard.server import start_server, stop_server
 from groundstation.metrics import FlightRecorder, compute_metrics
 from groundstation.mission import load_mission
 from groundstation.mission.schema import Mission
-from groundstation.station import FlightResult, Outcome, Station, TickReport
+from groundstation.reports import TickReport
+from groundstation.station import FlightResult, Outcome, Station
 from groundstation.types import (
     BoxState,
     LinkState,

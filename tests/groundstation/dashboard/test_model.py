@@ -21,7 +21,7 @@ from groundstation.dashboard.model import frame_of_report, overview_of
 from groundstation.mission import load_mission, parse_mission
 from groundstation.mission.plan import build_plan
 from groundstation.mission.schema import Mission
-from groundstation.station import TickReport
+from groundstation.reports import TickReport
 from groundstation.types import (
     BoxState,
     LinkState,

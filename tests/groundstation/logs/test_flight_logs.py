@@ -11,13 +11,17 @@ import pytest
 from mcap.reader import make_reader
 
 from drivers.sim import SimBackend
+from groundstation import cli
+from groundstation.cli import MCAP_MAGIC
 from groundstation.dashboard.replay import ReplayModel
 from groundstation.flight import open_log
 from groundstation.logs.info import format_info, log_info
 from groundstation.logs.reader import FlightLog
 from groundstation.logs.report import write_report
+from groundstation.logs.sink import LogSink
 from groundstation.mission import load_mission
-from groundstation.station import FlightResult, Station, TickReport
+from groundstation.reports import TickReport
+from groundstation.station import FlightResult, Station
 
 pytestmark = pytest.mark.slow
 
@@ -113,3 +117,40 @@ def test_a_wait_for_start_is_logged_but_counts_in_no_figure(tmp_path: Path) -> N
         replay = ReplayModel(log)  # its timeline is the flight's
         assert replay.start_s == log.flight_start_s
         assert replay.frame().flight_time_s == 0.0
+
+
+SHORT_HOVER = MISSIONS.parent / "tests" / "groundstation" / "sweep" / "short_hover.yaml"
+
+
+@pytest.mark.parametrize("speed", ["10", "max"])
+def test_a_flight_against_the_clock_starts_once_its_log_is_being_written(
+    speed: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # The log's process starting beside the first frames (~0.2 s of imports) missed frames
+    # in real time on a loaded machine. At full speed there is no clock to keep: no wait.
+    log = tmp_path / "flight.mcap"
+    begun: list[bytes] = []
+    waits: list[float] = []
+    fly = Station.run
+
+    async def run(station: Station) -> FlightResult:
+        begun.append(Path(f"{log}.part").read_bytes()[: len(MCAP_MAGIC)])
+        return await fly(station)
+
+    wait_ready = LogSink.wait_ready
+
+    def counted(sink: LogSink, timeout_s: float) -> bool:
+        waits.append(timeout_s)
+        return wait_ready(sink, timeout_s)
+
+    monkeypatch.setattr(Station, "run", run)
+    monkeypatch.setattr(LogSink, "wait_ready", counted)
+    argv = ["fly", str(SHORT_HOVER), "--headless", "--quiet", "--speed", speed, "--log", str(log)]
+    assert cli.main(argv) == 0
+    assert len(begun) == 1
+    if speed == "max":
+        assert waits == []
+    else:
+        assert len(waits) == 1 and begun == [MCAP_MAGIC]
+    with FlightLog(log) as flight:
+        assert flight.attachment("mission.yaml") == SHORT_HOVER.read_bytes()

@@ -27,8 +27,8 @@ from groundstation.logs.schemas import SCHEMAS, TOPICS
 from groundstation.mission import load_mission
 from groundstation.mission.plan import box_geometry, build_plan
 from groundstation.mission.schema import Mission
-from groundstation.state_machine import State, Transition
-from groundstation.station import Station, TickReport
+from groundstation.reports import State, TickReport, Transition
+from groundstation.station import Station
 from groundstation.types import (
     BoxState,
     LinkState,

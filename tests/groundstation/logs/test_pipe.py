@@ -261,3 +261,28 @@ def test_a_station_killed_with_its_process_group_loses_at_most_a_tenth_of_a_seco
     assert kept <= last + 1
     if kept <= last:  # the printing lags the submitting by a little on a loaded machine
         assert printed[last] - printed[kept] < 0.1 + 0.1
+
+
+def test_the_process_says_when_it_is_writing_and_the_file_has_begun_by_then(
+    tmp_path: Path,
+) -> None:
+    path = tmp_path / "flight.mcap"
+    pipe = open_pipe(path)
+    assert pipe.wait_ready(60.0)
+    assert Path(f"{path}.part").read_bytes().startswith(b"\x89MCAP0\r\n")
+    assert pipe.wait_ready(0.0)  # said once, kept
+    for k in range(10):
+        send(pipe, tick(k))
+    stats = pipe.close()
+    assert (stats.messages, stats.dropped) == (30, 0)
+    assert len(read_all(path)[0]) == 30
+
+
+def test_a_process_that_dies_before_it_is_writing_is_not_waited_for(tmp_path: Path) -> None:
+    pipe = open_pipe(tmp_path / "flight.mcap")
+    os.kill(pipe.process_id, signal.SIGKILL)  # long before its imports are done
+    start = time.monotonic()
+    assert not pipe.wait_ready(60.0)
+    assert time.monotonic() - start < 30.0
+    with pytest.raises(OSError, match="flight log's process failed"):
+        pipe.close()

@@ -6,6 +6,8 @@ from __future__ import annotations
 import asyncio
 import math
 import pickle
+import subprocess
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -16,8 +18,9 @@ from drivers.sim import SimBackend
 from groundstation.logs.messages import Message, TelemetryEncoder
 from groundstation.logs.sink import LogSink, TelemetryTranslator
 from groundstation.mission import load_mission
-from groundstation.state_machine import Transition
-from groundstation.station import Station, TickReport
+from groundstation.mission.plan import build_plan
+from groundstation.reports import TickReport, Transition
+from groundstation.station import Station
 from tests.groundstation.logs.test_messages import _encoder, _report, _status
 
 MISSIONS = Path(__file__).resolve().parents[3] / "missions"
@@ -99,3 +102,32 @@ def test_numpy_scalars_from_a_driver_are_packed_as_numbers() -> None:
     LogSink(pipe).on_tick(report)  # type: ignore[arg-type]
     translator = TelemetryTranslator(_encoder())
     assert translator.messages(pipe.payloads[0]) == _encoder().tick(report, None, None, False)
+
+
+UNPICKLE_IN_A_FRESH_PROCESS = """
+import pickle, sys
+translator = pickle.loads(sys.stdin.buffer.read())
+loaded = [name for name in sys.argv[1:] if name in sys.modules]
+print(" ".join(loaded))
+"""
+
+
+@pytest.mark.parametrize("name", ["drag_semicircle", "roll"])
+def test_the_log_process_takes_the_translator_without_the_station_or_the_mission_schema(
+    name: str,
+) -> None:
+    # As the log process gets it with OPEN: before, unpickling it imported the station, the
+    # state machine and pydantic's mission models, ~0.25 s of CPU at the start of each flight.
+    mission = load_mission(MISSIONS / f"{name}.yaml").mission
+    translator = TelemetryTranslator(TelemetryEncoder(mission, build_plan(mission)))
+    heavy = ["groundstation.station", "groundstation.state_machine", "groundstation.mission"]
+    heavy += ["pydantic", "yaml", "pybullet", "drivers"]
+    done = subprocess.run(
+        [sys.executable, "-c", UNPICKLE_IN_A_FRESH_PROCESS, *heavy],
+        input=pickle.dumps(translator),
+        capture_output=True,
+        cwd=MISSIONS.parent,
+        timeout=120,
+        check=True,
+    )
+    assert done.stdout.decode().split() == []
