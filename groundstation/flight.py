@@ -46,6 +46,8 @@ if TYPE_CHECKING:
     from drivers.sim import SimBackend
     from groundstation.dashboard.live import LiveDashboard
     from groundstation.logs.sink import LogSink
+    from groundstation.logs.writer import LogStats
+    from groundstation.metrics import FlightMetrics
     from groundstation.mission import LoadedMission
     from groundstation.real_lab import RealLab
 
@@ -128,10 +130,11 @@ class FlightRecorder:
         self.ticks += 1
         self.sink.on_tick(report)
 
-    def close_unless_empty(self) -> None:
-        """Close the log readable; delete it if no tick reached it (nothing was recorded)."""
-        stats = self.sink.close(None)
-        if self.ticks == 0:
+    def close_unless_empty(self, path: Path) -> None:
+        """Close the log at ``path`` readable; delete it if no tick reached it (nothing was
+        recorded)."""
+        stats = _finish_log(self.sink, None, path)
+        if stats is not None and self.ticks == 0:
             stats.path.unlink(missing_ok=True)
 
 
@@ -204,23 +207,21 @@ def fly_mission(args: argparse.Namespace, loaded: LoadedMission, lab: RealLab | 
     except LabError as exc:
         _close_dashboard(server, dashboard)
         if recorder is not None:
-            recorder.close_unless_empty()
+            recorder.close_unless_empty(path)
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except BaseException:  # an interrupt before take-off, or a bug
         with interrupts.deferred():
             _close_dashboard(server, dashboard)
             if recorder is not None:
-                recorder.sink.close(None)
+                _finish_log(recorder.sink, None, path)
         raise
     finally:
         if backend is not None:
             backend.close()
     with interrupts.deferred() as signals:
-        if recorder is not None:
-            sink = recorder.sink
-            stats = sink.close(result.metrics)
-            lost = stats.dropped + stats.rejected + sink.failed
+        if recorder is not None and (stats := _finish_log(recorder.sink, result.metrics, path)):
+            lost = stats.dropped + stats.rejected + recorder.sink.failed
             say(f"log: {stats.path} ({stats.messages} messages, {lost} dropped)")
         code = _report(result, args.metrics)
         if dashboard is not None:
@@ -268,6 +269,16 @@ def _wait_for_interrupt() -> None:
     with interrupts.redirected(lambda _signum: done.set()):
         while not done.wait(0.5):
             pass
+
+
+def _finish_log(sink: LogSink, metrics: FlightMetrics | None, path: Path) -> LogStats | None:
+    """Finish the flight's log; a log process that failed is one line, and None (the flight's
+    report and exit code follow as they are; the ``.part`` file is left to recover)."""
+    try:
+        return sink.close(metrics)
+    except OSError as exc:
+        print(f"error: {path}: {exc}", file=sys.stderr)
+        return None
 
 
 def default_log_path(mission_name: str) -> Path:

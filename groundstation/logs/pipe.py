@@ -5,7 +5,8 @@ loop: at full speed they cost the semicircle drag 18 % of its wall time, the hov
 more than their CPU time, because the loop waits for the GIL each time it lets go of it
 (docs/simulation.md). So the station's side, :class:`LogPipe`, only appends the station's
 packed reports to a buffer that goes into a non-blocking pipe every few ticks. A process
-started for the flight (``python -m groundstation.logs.pipe``) reads the pipe, turns the
+started for the flight (:func:`run_log_process`, from the station's own package, so that it
+runs this very code whatever the current directory holds) reads the pipe, turns the
 reports into messages with the translator it was given, and runs the
 :class:`~.writer.FlightLogWriter`, with its own GIL, on the other core; the writer checks each
 message (topic, log time, JSON) and counts and says what it cannot write.
@@ -49,7 +50,7 @@ import sys
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any, BinaryIO, Protocol
+from typing import Any, BinaryIO, NoReturn, Protocol
 
 from groundstation.logs.writer import Attachment, FlightLogWriter, LogStats, check_topics
 
@@ -62,6 +63,23 @@ drag)."""
 _SEND_PERIOD_S = 0.1
 """The buffer goes into the pipe once it holds this much, or this long after the last send:
 a system call every few ticks rather than every tick."""
+_START = """
+import importlib.util, sys
+folder = sys.argv[1]
+spec = importlib.util.spec_from_file_location(
+    "groundstation", folder + "/__init__.py", submodule_search_locations=[folder]
+)
+package = sys.modules["groundstation"] = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(package)
+from groundstation.logs.pipe import run_log_process
+run_log_process(sys.argv[2:])
+"""
+"""The log process's program: the station's own ``groundstation`` package, from the folder
+the station imported it from, then :func:`run_log_process`. ``python -m`` would look in the
+current directory first, and a checkout of another version there would write the log with
+code that does not speak this one's pipe."""
+_PACKAGE = Path(__file__).resolve().parent.parent
+"""The folder of the ``groundstation`` package this code belongs to."""
 READY = b"ready\n"
 """What the log process writes on its stdout once it has taken ``OPEN``."""
 _PIPE_BYTES = 1 << 20
@@ -122,8 +140,9 @@ class LogPipe:
                 with contextlib.suppress(OSError):  # a smaller pipe: more buffering here
                     if resize is not None:
                         fcntl.fcntl(self._fd, resize, _PIPE_BYTES)
+                program = [sys.executable, "-c", _START, str(_PACKAGE)]
                 self._process = subprocess.Popen(
-                    [sys.executable, "-m", __name__, str(read_end), str(file.fileno())],
+                    [*program, str(read_end), str(file.fileno())],
                     pass_fds=(read_end, file.fileno()),
                     stdin=subprocess.DEVNULL,
                     stdout=subprocess.PIPE,
@@ -351,9 +370,19 @@ def _say_ready() -> None:
         os.write(sys.stdout.fileno(), READY)
 
 
-def main(argv: Sequence[str]) -> int:
-    """``python -m groundstation.logs.pipe READ_FD FILE_FD``: serve one flight's log."""
-    read_fd, file_fd = int(argv[0]), int(argv[1])
+def run_log_process(argv: Sequence[str]) -> NoReturn:
+    """The log process, given ``READ_FD FILE_FD``: serve one flight's log, then leave."""
+    code = _serve_descriptors(int(argv[0]), int(argv[1]))
+    # The file is written, synced and renamed, and the stats are sent: leave without the
+    # interpreter's teardown (~30 ms of freeing modules), which the station would wait for.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
+def _serve_descriptors(read_fd: int, file_fd: int) -> int:
+    """Serve the log from the pipe's read end into the ``.part`` file; the exit code."""
+
     with os.fdopen(read_fd, "rb") as stream:
         served = serve(stream, os.fdopen(file_fd, "wb"), _say_ready)
     if served is None:
@@ -370,12 +399,3 @@ def main(argv: Sequence[str]) -> int:
     with contextlib.suppress(BrokenPipeError):  # the station is gone; the file is written
         print(json.dumps(written), flush=True)
     return 0
-
-
-if __name__ == "__main__":
-    code = main(sys.argv[1:])
-    # The file is written, synced and renamed, and the stats are sent: leave without the
-    # interpreter's teardown (~30 ms of freeing modules), which the station would wait for.
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)

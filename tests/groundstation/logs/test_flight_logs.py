@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import asyncio
 import json
+import os
+import signal
 from pathlib import Path
 
 import pytest
@@ -154,3 +156,26 @@ def test_a_flight_against_the_clock_starts_once_its_log_is_being_written(
         assert len(waits) == 1 and begun == [MCAP_MAGIC]
     with FlightLog(log) as flight:
         assert flight.attachment("mission.yaml") == SHORT_HOVER.read_bytes()
+
+
+def test_a_log_process_that_dies_in_flight_is_one_line_and_the_flight_ends_as_flown(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    log = tmp_path / "flight.mcap"
+    on_tick = LogSink.on_tick
+
+    def killing(sink: LogSink, report: TickReport) -> None:
+        if report.frame.index == 300:  # in the air, after the log's first chunk
+            os.kill(sink.log_process_id, signal.SIGKILL)
+        on_tick(sink, report)
+
+    monkeypatch.setattr(LogSink, "on_tick", killing)
+    argv = ["fly", str(SHORT_HOVER), "--headless", "--quiet", "--speed", "max", "--log", str(log)]
+    assert cli.main(argv) == 0  # the flight's own outcome
+    out, err = capsys.readouterr()
+    assert "mission succeeded" in out
+    assert err.splitlines() == [
+        f"error: {log}: the flight log's process failed (exit -9); its .part file is left for "
+        "`catenary log recover`"
+    ]
+    assert not log.exists() and log_info(Path(f"{log}.part")).messages > 0

@@ -286,3 +286,22 @@ def test_a_process_that_dies_before_it_is_writing_is_not_waited_for(tmp_path: Pa
     assert time.monotonic() - start < 30.0
     with pytest.raises(OSError, match="flight log's process failed"):
         pipe.close()
+
+
+def test_the_log_process_runs_the_station_s_code_whatever_the_current_directory_holds(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # A checkout of another version where the station was started: `python -m` imported it.
+    other = tmp_path / "other_checkout"
+    (other / "groundstation" / "logs").mkdir(parents=True)
+    (other / "groundstation" / "__init__.py").write_text("")
+    (other / "groundstation" / "logs" / "__init__.py").write_text("")
+    (other / "groundstation" / "logs" / "pipe.py").write_text("raise SystemExit(3)\n")
+    monkeypatch.chdir(other)
+    monkeypatch.setenv("PYTHONPATH", str(ROOT))  # what the tests' translator is imported from
+    path = tmp_path / "flight.mcap"
+    pipe = open_pipe(path)
+    for k in range(10):
+        send(pipe, tick(k))
+    stats = pipe.close()
+    assert (stats.messages, stats.dropped) == (30, 0)
