@@ -130,10 +130,9 @@ class FlightRecorder:
         self.ticks += 1
         self.sink.on_tick(report)
 
-    def close_unless_empty(self, path: Path) -> None:
-        """Close the log at ``path`` readable; delete it if no tick reached it (nothing was
-        recorded)."""
-        stats = _finish_log(self.sink, None, path)
+    def close_unless_empty(self) -> None:
+        """Close the log readable; delete it if no tick reached it (nothing was recorded)."""
+        stats = _finish_log(self.sink, None)
         if stats is not None and self.ticks == 0:
             stats.path.unlink(missing_ok=True)
 
@@ -207,20 +206,20 @@ def fly_mission(args: argparse.Namespace, loaded: LoadedMission, lab: RealLab | 
     except LabError as exc:
         _close_dashboard(server, dashboard)
         if recorder is not None:
-            recorder.close_unless_empty(path)
+            recorder.close_unless_empty()
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except BaseException:  # an interrupt before take-off, or a bug
         with interrupts.deferred():
             _close_dashboard(server, dashboard)
             if recorder is not None:
-                _finish_log(recorder.sink, None, path)
+                _finish_log(recorder.sink, None)
         raise
     finally:
         if backend is not None:
             backend.close()
     with interrupts.deferred() as signals:
-        if recorder is not None and (stats := _finish_log(recorder.sink, result.metrics, path)):
+        if recorder is not None and (stats := _finish_log(recorder.sink, result.metrics)):
             lost = stats.dropped + stats.rejected + recorder.sink.failed
             say(f"log: {stats.path} ({stats.messages} messages, {lost} dropped)")
         code = _report(result, args.metrics)
@@ -271,13 +270,13 @@ def _wait_for_interrupt() -> None:
             pass
 
 
-def _finish_log(sink: LogSink, metrics: FlightMetrics | None, path: Path) -> LogStats | None:
+def _finish_log(sink: LogSink, metrics: FlightMetrics | None) -> LogStats | None:
     """Finish the flight's log; a log process that failed is one line, and None (the flight's
     report and exit code follow as they are; the ``.part`` file is left to recover)."""
     try:
         return sink.close(metrics)
     except OSError as exc:
-        print(f"error: {path}: {exc}", file=sys.stderr)
+        print(f"error: {sink.path}: {exc}", file=sys.stderr)
         return None
 
 

@@ -132,6 +132,8 @@ class LogPipe:
         self._sent_s = -math.inf
         self._stats: LogStats | None = None
         self._ready = False
+        self.path = Path(path)
+        """The finished log's path."""
         part = Path(f"{path}.part")
         read_end, self._fd = os.pipe()
         try:

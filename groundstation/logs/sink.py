@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import logging
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 import msgspec
@@ -98,6 +99,11 @@ class LogSink:
         """Reports not recorded because packing or encoding them raised (a bug, said once);
         the log process's count is known once closed."""
         return self._unpackable + self._pipe.failed
+
+    @property
+    def path(self) -> Path:
+        """Where the finished log goes."""
+        return self._pipe.path
 
     @property
     def log_process_id(self) -> int:
