@@ -245,8 +245,7 @@ class LogPipe:
         except subprocess.TimeoutExpired:
             self._process.kill()
             out, _ = self._process.communicate()
-        if not self._ready:
-            out = out.removeprefix(READY)
+        out = out.removeprefix(READY)  # unless wait_ready read it
         try:
             written = json.loads(out)
         except ValueError:
@@ -384,7 +383,6 @@ def run_log_process(argv: Sequence[str]) -> NoReturn:
 
 def _serve_descriptors(read_fd: int, file_fd: int) -> int:
     """Serve the log from the pipe's read end into the ``.part`` file; the exit code."""
-
     with os.fdopen(read_fd, "rb") as stream:
         served = serve(stream, os.fdopen(file_fd, "wb"), _say_ready)
     if served is None:
